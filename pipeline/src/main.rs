@@ -93,13 +93,16 @@ fn run_tracks(
     cache: PathBuf,
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
-    let r = etl::tracks::Region::load(region)?;
+    let r = etl::region::Region::load(region)?;
     let mirror = mirror.or_else(|| std::env::var_os("TORPA_MIRROR").map(PathBuf::from));
     let report = etl::tracks::build_region(&r, mirror, cache, out)?;
-    for s in &report.skipped_routes {
-        tracing::warn!("skipped: {s}");
+    for s in &report.failed {
+        tracing::warn!("failed: {s}");
     }
-    tracing::info!(region = %r.name, tracks = report.tracks.len(), skipped = report.skipped_routes.len(), out = %out.display(), "tracks built");
+    for s in &report.skipped {
+        tracing::info!("skipped: {s}");
+    }
+    tracing::info!(region = %r.name, tracks = report.tracks.len(), failed = report.failed.len(), skipped = report.skipped.len(), out = %out.display(), "tracks built");
     Ok(())
 }
 

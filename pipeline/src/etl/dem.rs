@@ -4,8 +4,13 @@
 //! The path is resampled at equal steps of at most 25 m (the same positions from either end,
 //! so the reverse profile is the mirror image), sampled bilinearly, NoData voids filled from
 //! the nearest valid samples on either side, tunnels and bridges replaced by the straight line
-//! between their ground ends, and smoothed with a centred moving average (a railway's gradient
-//! changes over hundreds of metres, not at each DEM pixel).
+//! between their ground ends, then made railway-like: a running median (window
+//! [`ProfileRules::median_m`]) removes narrow spikes and dips of either sign (a tree, a
+//! building, a river under an untagged bridge), the slope-limited lower envelope what no railway
+//! can climb (SRTM pixels on a valley wall beside a track on the valley floor read high, never
+//! low), and a centred moving average spreads the rest (a railway's gradient changes over
+//! hundreds of metres, not at each DEM pixel). Every step is symmetric, so the reverse profile
+//! is the mirror image.
 
 use std::path::{Path, PathBuf};
 
@@ -36,6 +41,57 @@ pub struct Profile {
     pub elevation_m: Vec<f64>,
     /// Samples that fell in a NoData void and were filled from neighbours.
     pub voids_filled: usize,
+}
+
+/// How a profile is sampled and made railway-like.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProfileRules {
+    /// Largest distance between samples, m (issue 4: ≤ 25 m).
+    pub max_step_m: f64,
+    /// Steepest gradient kept, ‰: EBO §7 allows 12.5 ‰ on main lines and 40 ‰ on branch lines
+    /// (steeper only as exceptions); 40 keeps every ordinary line and removes narrower spikes.
+    /// `None` keeps the raw samples.
+    pub max_grade_permille: Option<f64>,
+    /// Running-median window, m (estimate: removes outliers narrower than half of it).
+    pub median_m: f64,
+    /// Moving-average window, m (estimate: gradients change over hundreds of metres).
+    pub smooth_m: f64,
+}
+
+impl Default for ProfileRules {
+    fn default() -> ProfileRules {
+        ProfileRules { max_step_m: 25.0, max_grade_permille: Some(40.0), median_m: 200.0, smooth_m: 400.0 }
+    }
+}
+
+/// The greatest profile below `z` whose slope between neighbours is at most `rise` per step:
+/// `min_j z[j] + rise·|i − j|`, in two passes. A spike narrower than its height / slope is cut
+/// to a tent of that slope. The passes are mirror images: a reversed input gives the exactly
+/// reversed output.
+pub fn lower_envelope(z: &[f64], rise: f64) -> Vec<f64> {
+    let mut out = z.to_vec();
+    for i in 1..out.len() {
+        out[i] = out[i].min(out[i - 1] + rise);
+    }
+    for i in (0..out.len().saturating_sub(1)).rev() {
+        out[i] = out[i].min(out[i + 1] + rise);
+    }
+    out
+}
+
+/// Centred running median over `2·half + 1` samples, the window shrinking symmetrically at the
+/// ends (so a reversed input gives the reversed output).
+pub fn running_median(z: &[f64], half: usize) -> Vec<f64> {
+    let mut window = Vec::with_capacity(2 * half + 1);
+    (0..z.len())
+        .map(|i| {
+            let h = half.min(i).min(z.len() - 1 - i);
+            window.clear();
+            window.extend_from_slice(&z[i - h..=i + h]);
+            window.sort_by(f64::total_cmp);
+            window[h]
+        })
+        .collect()
 }
 
 /// The GDAL path of a source: zipped `.hgt` files are read inside the zip.
@@ -111,15 +167,14 @@ impl Dem {
     }
 
     /// The elevation profile along `path` (lat, lon points). `structure(s)` tells whether the
-    /// track at distance `s` runs in a tunnel or on a bridge. `smooth_m` is the moving-average
-    /// window.
+    /// track at distance `s` runs in a tunnel or on a bridge.
     pub fn profile(
         &self,
         path: &[(f64, f64)],
-        max_step_m: f64,
-        smooth_m: f64,
+        rules: &ProfileRules,
         structure: impl Fn(f64) -> bool,
     ) -> anyhow::Result<Profile> {
+        let ProfileRules { max_step_m, max_grade_permille, median_m, smooth_m } = *rules;
         if path.len() < 2 {
             bail!("dem: a path needs two points");
         }
@@ -172,6 +227,14 @@ impl Dem {
                     }
                 }
             };
+        }
+        // Railway-like: narrow outliers out, then nothing steeper than the limit.
+        let half = ((median_m / 2.0) / step).round() as usize;
+        if half > 0 {
+            filled = running_median(&filled, half);
+        }
+        if let Some(g) = max_grade_permille {
+            filled = lower_envelope(&filled, g / 1000.0 * step);
         }
         // Centred moving average, shrinking at the ends: symmetric, so the reverse profile is
         // the mirror image.
@@ -242,16 +305,21 @@ mod tests {
         // Ulm – Neu-Ulm crosses 10° E: one mosaic of two tiles.
         let dem = Dem::open(&[west, east]).unwrap();
         let path = [(48.399437, 9.982227), (48.393039, 10.004823), (48.389993, 10.026228)];
-        let fwd = dem.profile(&path, 25.0, 150.0, |_| false).unwrap();
+        let rules = ProfileRules { smooth_m: 150.0, ..Default::default() };
+        let fwd = dem.profile(&path, &rules, |_| false).unwrap();
         let rev_path: Vec<_> = path.iter().rev().copied().collect();
-        let rev = dem.profile(&rev_path, 25.0, 150.0, |_| false).unwrap();
+        let rev = dem.profile(&rev_path, &rules, |_| false).unwrap();
         assert_eq!(fwd.s_m.len(), rev.s_m.len());
         for (a, b) in fwd.elevation_m.iter().zip(rev.elevation_m.iter().rev()) {
             assert!((a - b).abs() < 1e-6, "{a} vs {b}");
         }
         assert!(fwd.s_m.windows(2).all(|w| w[1] - w[0] <= 25.0 + 1e-9));
         // A bridge over the Danube from 800 m to 1200 m: a straight line between its ends.
-        let bridged = dem.profile(&path, 25.0, 0.0, |s| (800.0..1200.0).contains(&s)).unwrap();
+        let bridged = dem
+            .profile(&path, &ProfileRules { smooth_m: 0.0, median_m: 0.0, max_grade_permille: None, ..rules }, |s| {
+                (800.0..1200.0).contains(&s)
+            })
+            .unwrap();
         let inside: Vec<usize> =
             (0..bridged.s_m.len()).filter(|&i| (800.0..1200.0).contains(&bridged.s_m[i])).collect();
         let (a, b) = (inside[0] - 1, inside[inside.len() - 1] + 1);
@@ -274,10 +342,46 @@ mod tests {
         let dem = Dem::open(&[alps]).unwrap();
         assert!(dem.sample(lat, lon).is_none());
         let path = [(lat, lon - 0.01), (lat, lon + 0.01)];
-        let p = dem.profile(&path, 25.0, 100.0, |_| false).unwrap();
+        let p = dem.profile(&path, &ProfileRules::default(), |_| false).unwrap();
         assert!(p.voids_filled > 0);
         assert!(p.elevation_m.iter().all(|z| z.is_finite() && *z > 0.0 && *z < 4000.0));
-        let e = dem.profile(&[(50.5, 10.1), (50.6, 10.2)], 25.0, 100.0, |_| false).unwrap_err().to_string();
+        let e =
+            dem.profile(&[(50.5, 10.1), (50.6, 10.2)], &ProfileRules::default(), |_| false).unwrap_err().to_string();
         assert!(e.contains("do not cover the track") && e.contains("N47E010.hgt"), "{e}");
+    }
+
+    #[test]
+    fn railway_like_filtering_cuts_what_no_railway_climbs_and_keeps_real_gradients() {
+        // 25 m steps: a 10 ‰ ramp over 5 km with a +15 m, 300 m wide rise (a valley-wall
+        // stretch) and a −20 m, 50 m wide dip (an untagged bridge).
+        let step = 25.0;
+        let z: Vec<f64> = (0..=200)
+            .map(|i| {
+                let s = f64::from(i) * step;
+                let wall = if (2000.0..2300.0).contains(&s) { 15.0 } else { 0.0 };
+                let dip = if (3500.0..3550.0).contains(&s) { -20.0 } else { 0.0 };
+                200.0 + 0.010 * s + wall + dip
+            })
+            .collect();
+        let rise = 0.040 * step;
+        let f = lower_envelope(&running_median(&z, 4), rise);
+        let ramp = |i: usize| 200.0 + 0.010 * i as f64 * step;
+        // Nothing steeper than 40 ‰ remains.
+        assert!(f.windows(2).all(|w| (w[1] - w[0]).abs() <= rise + 1e-9));
+        // The 15 m wall is cut to a tent of ±40 ‰ on the 10 ‰ ramp: 30 ‰ over the ramp uphill,
+        // 50 ‰ downhill; the two meet at 0.03·d₁ = 0.05·d₂ with d₁ + d₂ = 325 m → 6.1 m.
+        let wall = (70..100).map(|i| f[i] - ramp(i)).fold(0.0, f64::max);
+        assert!(wall <= 0.03 * 325.0 * 5.0 / 8.0 + 1e-9 && wall > 5.0, "{wall}");
+        // The dip is gone: within the median's 2-sample shift of the ramp.
+        let dip = (130..150).map(|i| (f[i] - ramp(i)).abs()).fold(0.0, f64::max);
+        assert!(dip <= 2.0 * 0.010 * step + 1e-9, "{dip}");
+        // Away from the defects the 10 ‰ ramp is untouched.
+        for i in (0..70).chain(160..=200) {
+            assert!((f[i] - ramp(i)).abs() < 1e-9, "{i}: {} vs {}", f[i], ramp(i));
+        }
+        // Mirror: the reversed input gives the exactly reversed output.
+        let zr: Vec<f64> = z.iter().rev().copied().collect();
+        let fr = lower_envelope(&running_median(&zr, 4), rise);
+        assert!(f.iter().zip(fr.iter().rev()).all(|(a, b)| a == b));
     }
 }

@@ -21,11 +21,14 @@ pub struct RouteRules {
     pub probe_m: f64,
     /// A reversal is allowed within this distance of a station or halt, m.
     pub reversal_radius_m: f64,
+    /// Routing cost of one reversal, m of track (estimate: a reversal costs the driver's walk
+    /// and a brake test, several minutes — a through route is preferred unless much longer).
+    pub reversal_cost_m: f64,
 }
 
 impl Default for RouteRules {
     fn default() -> RouteRules {
-        RouteRules { max_turn_deg: 35.0, probe_m: 15.0, reversal_radius_m: 400.0 }
+        RouteRules { max_turn_deg: 35.0, probe_m: 15.0, reversal_radius_m: 400.0, reversal_cost_m: 2000.0 }
     }
 }
 
@@ -51,6 +54,22 @@ pub struct TrackGraph {
     /// the states of the router, built once with the graph.
     directed: Vec<(usize, Edge)>,
     directed_out: Vec<Vec<usize>>,
+    /// Nodes per grid cell of [`CELL_DEG`], for nearest-node queries.
+    grid: HashMap<(i32, i32), Vec<usize>>,
+}
+
+/// Grid cell size of the node index, degrees (≈ 220 m of latitude).
+const CELL_DEG: f64 = 0.002;
+
+fn cell_of(p: (f64, f64)) -> (i32, i32) {
+    ((p.0 / CELL_DEG).floor() as i32, (p.1 / CELL_DEG).floor() as i32)
+}
+
+/// A node a stop may be placed on, with its distance from the stop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    pub node: usize,
+    pub distance_m: f64,
 }
 
 /// A route: graph nodes in order, with the way used to reach each (none for the first).
@@ -93,6 +112,7 @@ impl TrackGraph {
             index: HashMap::new(),
             directed: vec![],
             directed_out: vec![],
+            grid: HashMap::new(),
         };
         let id_of = |g: &mut TrackGraph, osm: i64| -> Option<usize> {
             if let Some(&i) = g.index.get(&osm) {
@@ -120,6 +140,9 @@ impl TrackGraph {
                 }
             }
         }
+        for (i, &c) in g.coords.iter().enumerate() {
+            g.grid.entry(cell_of(c)).or_default().push(i);
+        }
         let stations: Vec<(f64, f64)> = net
             .stops
             .iter()
@@ -127,9 +150,12 @@ impl TrackGraph {
             .map(|s| (s.lat_deg, s.lon_deg))
             .collect();
         for i in 0..g.osm_ids.len() {
-            let end_of_track = g.out[i].len() == 1;
-            let near_station = stations.iter().any(|&s| haversine_m(s, g.coords[i]) <= rules.reversal_radius_m);
-            g.can_reverse[i] = end_of_track || near_station;
+            g.can_reverse[i] = g.out[i].len() == 1; // end of track
+        }
+        for s in stations {
+            for (i, _) in g.within(s, rules.reversal_radius_m) {
+                g.can_reverse[i] = true;
+            }
         }
         g.directed_out = vec![Vec::new(); g.out.len()];
         for (a, list) in g.out.iter().enumerate() {
@@ -146,13 +172,51 @@ impl TrackGraph {
         self.index.get(&osm_id).copied()
     }
 
+    /// Every node within `radius_m` of `point`, with its distance (grid lookup).
+    fn within(&self, point: (f64, f64), radius_m: f64) -> Vec<(usize, f64)> {
+        let dlat = radius_m / 111_000.0;
+        let dlon = dlat / point.0.to_radians().cos().max(0.01);
+        let (lo, hi) = (cell_of((point.0 - dlat, point.1 - dlon)), cell_of((point.0 + dlat, point.1 + dlon)));
+        let mut out = Vec::new();
+        for a in lo.0..=hi.0 {
+            for b in lo.1..=hi.1 {
+                for &i in self.grid.get(&(a, b)).map_or(&[][..], Vec::as_slice) {
+                    let d = haversine_m(point, self.coords[i]);
+                    if d <= radius_m {
+                        out.push((i, d));
+                    }
+                }
+            }
+        }
+        out.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+        out
+    }
+
     /// The graph node nearest to `point` within `radius_m`.
     pub fn nearest(&self, point: (f64, f64), radius_m: f64) -> Option<usize> {
-        (0..self.coords.len())
-            .map(|i| (i, haversine_m(point, self.coords[i])))
-            .filter(|&(_, d)| d <= radius_m)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(i, _)| i)
+        self.within(point, radius_m).first().map(|&(i, _)| i)
+    }
+
+    /// Where a stop at `point` may be placed: the nearest node of each track (way) within
+    /// `radius_m`, nearest first, at most `max`. A station with four platform tracks gives
+    /// four candidates; routing picks the one that makes the line's path shortest.
+    pub fn candidates(&self, point: (f64, f64), radius_m: f64, max: usize) -> Vec<Candidate> {
+        let mut seen_ways = std::collections::HashSet::new();
+        let mut out = Vec::new();
+        for (i, d) in self.within(point, radius_m) {
+            // A node is new if one of its ways has no candidate yet.
+            let mut new = false;
+            for e in &self.out[i] {
+                new |= seen_ways.insert(e.way);
+            }
+            if new {
+                out.push(Candidate { node: i, distance_m: d });
+                if out.len() == max {
+                    break;
+                }
+            }
+        }
+        out
     }
 
     /// A point `probe_m` along the track from `from` through `next`, following the way
@@ -188,9 +252,17 @@ impl TrackGraph {
         angle_between(bearing_deg(back, here), bearing_deg(here, ahead)) <= rules.max_turn_deg
     }
 
-    /// Shortest route from `from` to `to` that obeys the turning and reversal rules.
-    /// Dijkstra over directed edges: a state is the piece of track the train arrived on.
+    /// Shortest route from `from` to `to` that obeys the turning and reversal rules (the
+    /// one-pair form of [`TrackGraph::route_many`]).
+    #[cfg(test)]
     pub fn route(&self, from: usize, to: usize, rules: &RouteRules) -> Option<Route> {
+        self.route_many(from, &[to], rules).pop().flatten()
+    }
+
+    /// Cheapest routes from `from` to each of `targets` (one search for all): Dijkstra over
+    /// directed edges — a state is the piece of track the train arrived on — with a reversal
+    /// costing [`RouteRules::reversal_cost_m`] on top of its length.
+    pub fn route_many(&self, from: usize, targets: &[usize], rules: &RouteRules) -> Vec<Option<Route>> {
         #[derive(PartialEq)]
         struct Item(f64, usize);
         impl Eq for Item {}
@@ -204,43 +276,56 @@ impl TrackGraph {
                 o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
             }
         }
-        if from == to {
-            return Some(Route { nodes: vec![from], ways: vec![None], length_m: 0.0, reversals: 0 });
-        }
+        let mut found: Vec<Option<Route>> = targets
+            .iter()
+            .map(|&t| (t == from).then(|| Route { nodes: vec![from], ways: vec![None], length_m: 0.0, reversals: 0 }))
+            .collect();
+        let mut left = found.iter().filter(|f| f.is_none()).count();
         let (edges, out_ids) = (&self.directed, &self.directed_out);
         let mut dist = vec![f64::INFINITY; edges.len()];
         let mut prev: Vec<Option<usize>> = vec![None; edges.len()];
         let mut heap = BinaryHeap::new();
-        for &id in &out_ids[from] {
-            dist[id] = edges[id].1.length_m;
-            heap.push(Item(dist[id], id));
+        if left > 0 {
+            for &id in &out_ids[from] {
+                dist[id] = edges[id].1.length_m;
+                heap.push(Item(dist[id], id));
+            }
         }
         while let Some(Item(d, id)) = heap.pop() {
             if d > dist[id] {
                 continue;
             }
             let (tail, e) = edges[id];
-            if e.to == to {
-                let mut chain = vec![id];
-                while let Some(p) = prev[*chain.last().expect("non-empty")] {
-                    chain.push(p);
+            for (k, &t) in targets.iter().enumerate() {
+                if t == e.to && found[k].is_none() {
+                    let mut chain = vec![id];
+                    while let Some(p) = prev[*chain.last().expect("non-empty")] {
+                        chain.push(p);
+                    }
+                    chain.reverse();
+                    let mut nodes = vec![edges[chain[0]].0];
+                    let mut ways = vec![None];
+                    let mut length_m = 0.0;
+                    for &c in &chain {
+                        nodes.push(edges[c].1.to);
+                        ways.push(Some(edges[c].1.way));
+                        length_m += edges[c].1.length_m;
+                    }
+                    let reversals = nodes.windows(3).filter(|w| w[0] == w[2]).count();
+                    found[k] = Some(Route { nodes, ways, length_m, reversals });
+                    left -= 1;
                 }
-                chain.reverse();
-                let mut nodes = vec![edges[chain[0]].0];
-                let mut ways = vec![None];
-                for &c in &chain {
-                    nodes.push(edges[c].1.to);
-                    ways.push(Some(edges[c].1.way));
-                }
-                let reversals = nodes.windows(3).filter(|w| w[0] == w[2]).count();
-                return Some(Route { nodes, ways, length_m: d, reversals });
+            }
+            if left == 0 {
+                break;
             }
             for &next in &out_ids[e.to] {
                 let f = edges[next].1;
                 if !self.turn_allowed(tail, e.to, e.way, f.to, f.way, rules) {
                     continue;
                 }
-                let nd = d + f.length_m;
+                let reversal = if f.to == tail { rules.reversal_cost_m } else { 0.0 };
+                let nd = d + f.length_m + reversal;
                 if nd < dist[next] {
                     dist[next] = nd;
                     prev[next] = Some(id);
@@ -248,7 +333,7 @@ impl TrackGraph {
                 }
             }
         }
-        None
+        found
     }
 }
 

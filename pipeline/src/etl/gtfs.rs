@@ -236,39 +236,6 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
     Ok(out)
 }
 
-/// A station name normalised for matching across sources: lower case, umlauts spelt out,
-/// "Hbf" as "hauptbahnhof", brackets and punctuation as spaces ("Kempten(Allgäu)Hbf" →
-/// "kempten allgaeu hauptbahnhof").
-pub fn normalize_name(name: &str) -> String {
-    let mut s = name.to_lowercase();
-    for (a, b) in [("ä", "ae"), ("ö", "oe"), ("ü", "ue"), ("ß", "ss")] {
-        s = s.replace(a, b);
-    }
-    let spaced: String = s.chars().map(|c| if c.is_alphanumeric() { c } else { ' ' }).collect();
-    // "kempten allgaeu hbf", also glued: "allgaeuhbf" → "allgaeu hbf".
-    let spaced = spaced.replace("hbf", " hbf ");
-    spaced
-        .split_whitespace()
-        .map(|w| match w {
-            "hbf" => "hauptbahnhof",
-            "bf" => "bahnhof",
-            "str" => "strasse",
-            other => other,
-        })
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
-/// Match score of two stations: Jaccard similarity of their normalised name tokens, weighted
-/// by distance (half at 85 m, as pfaedle does).
-pub fn match_score(a: &str, b: &str, distance_m: f64) -> f64 {
-    let ta: std::collections::BTreeSet<String> = normalize_name(a).split(' ').map(str::to_string).collect();
-    let tb: std::collections::BTreeSet<String> = normalize_name(b).split(' ').map(str::to_string).collect();
-    let inter = ta.intersection(&tb).count() as f64;
-    let union = ta.union(&tb).count().max(1) as f64;
-    inter / union * (-std::f64::consts::LN_2 / 85.0 * distance_m).exp()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,15 +243,10 @@ mod tests {
     use super::super::sample_data as sample;
 
     #[test]
-    fn times_and_names() {
+    fn times_and_route_types() {
         assert_eq!(parse_time("09:51:00"), Some(35_460));
         assert_eq!(parse_time("25:01:30"), Some(90_090));
         assert_eq!(parse_time("9:61:00"), None);
-        assert_eq!(normalize_name("Kempten(Allgäu)Hbf"), "kempten allgaeu hauptbahnhof");
-        assert_eq!(normalize_name("Kempten (Allgäu) Hbf"), "kempten allgaeu hauptbahnhof");
-        assert!(match_score("Kempten(Allgäu)Hbf", "Kempten (Allgäu) Hauptbahnhof", 0.0) > 0.99);
-        assert!((match_score("Ulm Hbf", "Ulm Hbf", 85.0) - 0.5).abs() < 1e-12);
-        assert!(match_score("Ulm Hbf", "Neu-Ulm", 0.0) < 0.5);
         assert!(is_rail_route_type(2) && is_rail_route_type(109) && !is_rail_route_type(3) && !is_rail_route_type(700));
     }
 

@@ -1,18 +1,28 @@
-//! Track generation (ETL), stage by stage. So far: `fetch` (sources into a cache, or from a
-//! mirror) `osm` (rail ways, stops and train routes from a PBF extract) and `graph` (the track graph
-//! with switch angles and reversals, routing between stops) and `gtfs` (rail routes, stop
-//! patterns, dwell and running times; name matching) and `dem` (elevation profiles from SRTM
-//! and GeoTIFF through GDAL) and `section` (a routed path and its profile into subsections).
-//! `tracks` wires them into `torpa tracks` (OSM route relations for the stop order so far).
-//! GTFS merging, station matching against the DB list and GeoJSON are still to come (issue 4).
+//! Track generation (ETL), stage by stage, each module one stage and one data type handed on:
+//!
+//! - `region`: the region config (area, sources) → file names and URLs.
+//! - `fetch`: sources into a cache (ETag/Range/SHA-256), or from a mirror → local paths.
+//! - `osm`: rail ways, stops and train routes from a PBF extract → [`osm::RailNetwork`].
+//! - `graph`: the track graph with switch angles and reversals; routing → [`graph::Route`].
+//! - `gtfs`: rail routes, stop patterns, dwell and running times → [`gtfs::GtfsRail`].
+//! - `stations`: the DB station list and name/distance matching with scores.
+//! - `plan`: which stations each line calls at, from GTFS or OSM relations, clipped to the
+//!   extract → [`plan::LinePlan`].
+//! - `dem`: elevation profiles from SRTM, GeoTIFF and COG through GDAL → [`dem::Profile`].
+//! - `section`: a routed path and its profile into subsections.
+//! - `tracks`: the stages wired into `torpa tracks` → XML tracks and [`tracks::RegionReport`].
+//! - `report`: index.parquet, stations.parquet, paths.geojson, report.json / report.md.
 
 pub mod dem;
 pub mod fetch;
 pub mod graph;
-#[allow(dead_code)] // read and tested; merged into `torpa tracks` next (issue 4)
 pub mod gtfs;
 pub mod osm;
+pub mod plan;
+pub mod region;
+pub mod report;
 pub mod section;
+pub mod stations;
 pub mod tracks;
 
 /// A file of the real sample data (`../shared/data`, or `TORPA_SAMPLE_DATA`), for tests; says

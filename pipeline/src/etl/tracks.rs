@@ -1,107 +1,44 @@
-//! `torpa tracks`: the stages wired together for one region — fetch → osm → graph → stop
-//! order from the OSM train routes → route each stop pair → DEM profile → sections → XML.
+//! `torpa tracks`: the stages wired together for one region —
+//! fetch → osm → graph → gtfs + stations → line plans → route each plan's stops → DEM profile
+//! → sections → XML tracks, with `index.parquet`, `stations.parquet`, `paths.geojson` and the
+//! quality report (`report.json`, `report.md`) beside them.
 //!
-//! What is not wired yet (issue 4): GTFS stop order and times (track times are the minimum
-//! running time of a reference train plus a stated margin), station matching against the DB
-//! station list, and clipping reports beyond "pair not routable".
+//! A line that fails (no route, no elevation) is reported with its stage and reason; the
+//! others are still written. A source that cannot be read stops the run before anything is
+//! written, naming the source and the stage.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use ddm::track::{Provenance, Section, SourceRef, Station, SupplyType, Track};
-use serde::{Deserialize, Serialize};
+use rayon::prelude::*;
+use serde::Serialize;
 
-use super::dem::Dem;
-use super::fetch::{Fetcher, Source};
-use super::graph::{RouteRules, TrackGraph, haversine_m};
+use super::dem::{Dem, ProfileRules};
+use super::fetch::Fetcher;
+use super::graph::{Candidate, Route, RouteRules, TrackGraph, haversine_m};
 use super::osm::{OsmFilter, RailNetwork, read_network};
+use super::plan::{LinePlan, Matcher, PlanSource, PlannedStop, STOP_TRACK_RADIUS_M, plan_region};
+use super::region::{Region, fetch};
 use super::section::{PathPoint, SectionRules, subsections};
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SourceSpec {
-    pub name: String,
-    pub url: Option<String>,
-    pub sha256: Option<String>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TileSpec {
-    /// First and last tile latitude / longitude (south-west corners, degrees).
-    pub lat: [i32; 2],
-    pub lon: [i32; 2],
-    /// URL pattern with {NS}, {lat:02}, {EW}, {lon:03}.
-    pub url: String,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OsmSpec {
-    pub source: SourceSpec,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DemSpec {
-    #[serde(default)]
-    pub sources: Vec<SourceSpec>,
-    pub tiles: Option<TileSpec>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GtfsSpec {
-    #[serde(default)]
-    pub sources: Vec<SourceSpec>,
-}
-
-/// A region config (`config/regions/*.toml`).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Region {
-    pub name: String,
-    /// west, south, east, north.
-    pub bbox: [f64; 4],
-    pub osm: OsmSpec,
-    pub dem: DemSpec,
-    pub gtfs: GtfsSpec,
-}
-
-impl Region {
-    pub fn load(path: &Path) -> anyhow::Result<Region> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        toml::from_str(&text).with_context(|| format!("region {}", path.display()))
-    }
-
-    /// The DEM sources: listed files, and tiles expanded from the pattern.
-    pub fn dem_sources(&self) -> Vec<SourceSpec> {
-        let mut out = self.dem.sources.clone();
-        if let Some(t) = &self.dem.tiles {
-            for lat in t.lat[0]..=t.lat[1] {
-                for lon in t.lon[0]..=t.lon[1] {
-                    let url = t
-                        .url
-                        .replace("{NS}", if lat >= 0 { "N" } else { "S" })
-                        .replace("{EW}", if lon >= 0 { "E" } else { "W" })
-                        .replace("{lat:02}", &format!("{:02}", lat.abs()))
-                        .replace("{lon:03}", &format!("{:03}", lon.abs()));
-                    let name = format!("dem/{}", url.rsplit('/').next().unwrap_or("tile.tif"));
-                    out.push(SourceSpec { name, url: Some(url), sha256: None });
-                }
-            }
-        }
-        out
-    }
-}
-
-fn fetch(f: &Fetcher, s: &SourceSpec) -> anyhow::Result<PathBuf> {
-    let source = Source { url: s.url.clone().unwrap_or_default(), name: s.name.clone(), sha256: s.sha256.clone() };
-    if f.mirror.is_none() && s.url.is_none() {
-        bail!("{}: no URL and no mirror: give --mirror DIR (or TORPA_MIRROR)", s.name);
-    }
-    Ok(f.fetch(&source)?.0)
+/// One stop pair of a track, as routed.
+#[derive(Debug, Clone, Serialize)]
+pub struct PairReport {
+    pub from: String,
+    pub to: String,
+    pub length_m: f64,
+    pub direct_m: f64,
+    /// Routed length over the straight line.
+    pub detour_ratio: f64,
+    pub reversals: usize,
+    /// The train reverses in the start station.
+    pub reversal_in_station: bool,
+    /// Departure to arrival in the timetable, s (none for OSM-relation lines).
+    pub scheduled_s: Option<f64>,
+    /// Minimum running time of the reference train on the routed path, s.
+    pub min_time_s: Option<f64>,
 }
 
 /// One row of `index.parquet` and of the report.
@@ -109,19 +46,33 @@ fn fetch(f: &Fetcher, s: &SourceSpec) -> anyhow::Result<PathBuf> {
 pub struct TrackReport {
     pub track: String,
     pub line: String,
-    pub route_relation: i64,
+    pub name: String,
+    pub source: PlanSource,
+    /// GTFS route id or OSM relation id.
+    pub route_ids: String,
     pub stations: Vec<String>,
     pub length_m: f64,
     pub electrified_share: f64,
     /// Share of length whose speed limit came from OSM (the rest: the default).
     pub speed_from_osm_share: f64,
     pub default_speed_kmh: f64,
-    pub unmatched_stops: usize,
+    /// Share of length whose electrification came from an OSM `electrified` tag (the rest:
+    /// taken as not electrified).
+    pub supply_from_osm_share: f64,
+    /// Where the track times come from: "gtfs" or "min-time + 7 %".
+    pub timetable: String,
+    pub unmatched_stops: Vec<String>,
+    /// Stops of the line beyond the extract: the track is clipped to its covered stops.
+    pub clipped_stops: Vec<String>,
     pub unroutable_pairs: Vec<String>,
     pub detour_ratio_max: f64,
+    /// Largest reference-train minimum time over the timetable's running time: above 1 the
+    /// timetable cannot be kept on the routed path (a detour, or speed limits too low).
+    pub timetable_ratio_max: Option<f64>,
     pub dem_voids_filled: usize,
     pub grade_min_permille: f64,
     pub grade_max_permille: f64,
+    pub pairs: Vec<PairReport>,
     pub file: String,
 }
 
@@ -134,14 +85,41 @@ pub struct RegionReport {
     /// clipped to their covered stop pairs.
     pub osm_rail_ways: usize,
     pub osm_nodes_outside_extract: usize,
+    /// SHA-256 of every source read.
     pub sources: BTreeMap<String, String>,
     pub tracks: Vec<TrackReport>,
-    pub skipped_routes: Vec<String>,
+    /// Lines not built, with the stage and reason.
+    pub failed: Vec<String>,
+    /// Plans not built because another has the same stations, or no two covered stops.
+    pub skipped: Vec<String>,
+    pub stations: Vec<PlannedStop>,
+    pub warnings: Vec<String>,
     pub notes: Vec<String>,
 }
 
 /// Default speed where OSM has no maxspeed [E]: a typical regional line; counted in the report.
-const DEFAULT_SPEED_KMH: f64 = 100.0;
+pub const DEFAULT_SPEED_KMH: f64 = 100.0;
+/// Dwell where the timetable has none (OSM relations), s [E].
+const DEFAULT_DWELL_S: f64 = 30.0;
+/// Margin on the minimum running time where no timetable is known [E: a typical running-time
+/// supplement of German regional timetables is 3–7 %, plus rounding].
+const TIME_MARGIN: f64 = 0.07;
+/// Tunnel portals lie in cuttings whose slopes the DEM reads instead of the rails: elevation
+/// within this distance of a portal is interpolated like the tunnel itself, m (estimate).
+const PORTAL_MARGIN_M: f64 = 250.0;
+/// Routing cost per metre a stop is placed away from its position (estimate).
+const SNAP_COST_PER_M: f64 = 2.0;
+/// Tracks considered per stop (estimate: the platform tracks of a mid-size station).
+const CANDIDATES_PER_STOP: usize = 4;
+
+/// Everything the per-line stage reads, built once.
+struct Inputs<'a> {
+    net: &'a RailNetwork,
+    graph: &'a TrackGraph,
+    dem: &'a Dem,
+    rules: RouteRules,
+    vt612: &'a ddm::Vehicle,
+}
 
 pub fn build_region(
     region: &Region,
@@ -157,20 +135,54 @@ pub fn build_region(
         .map(|s| fetch(&fetcher, s))
         .collect::<anyhow::Result<_>>()
         .context("stage fetch (dem)")?;
+    let gtfs_paths: Vec<PathBuf> = region
+        .gtfs
+        .sources
+        .iter()
+        .map(|s| fetch(&fetcher, s))
+        .collect::<anyhow::Result<_>>()
+        .context("stage fetch (gtfs)")?;
+    let stations_path = match &region.stations {
+        Some(s) => Some(fetch(&fetcher, &s.source).context("stage fetch (stations)")?),
+        None => None,
+    };
+
     let net = read_network(&osm_path, &OsmFilter::default()).context("stage osm")?;
+    if net.ways.is_empty() {
+        bail!(
+            "stage osm: {} holds no rail ways (railway=rail after the usage/service filters; {} seen before them): region {} has no rail to build tracks on",
+            osm_path.display(),
+            net.rail_ways_seen,
+            region.name
+        );
+    }
     let dem = Dem::open(&dem_paths).context("stage dem")?;
-    let rules = RouteRules::default();
-    let graph = TrackGraph::new(&net, &rules);
+    let mut warnings = Vec::new();
+    let mut feeds = Vec::new();
+    for p in &gtfs_paths {
+        let feed = super::gtfs::read_rail(p).with_context(|| format!("stage gtfs: {}", p.display()))?;
+        warnings.extend(feed.warnings.iter().cloned());
+        feeds.push((p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), feed));
+    }
+    let db = match &stations_path {
+        Some(p) => Some(super::stations::read_db_stations(p).context("stage stations")?),
+        None => None,
+    };
     let mut sources = BTreeMap::new();
-    sources.insert(region.osm.source.name.clone(), super::fetch::sha256_file(&osm_path)?);
-    for p in &dem_paths {
+    let all_paths = std::iter::once(&osm_path).chain(&dem_paths).chain(&gtfs_paths).chain(stations_path.as_ref());
+    for p in all_paths {
         sources.insert(p.display().to_string(), super::fetch::sha256_file(p)?);
     }
-    // The timetables are fetched and fingerprinted already; merging them is the next step.
-    for g in &region.gtfs.sources {
-        let p = fetch(&fetcher, g).context("stage fetch (gtfs)")?;
-        sources.insert(p.display().to_string(), super::fetch::sha256_file(&p)?);
-    }
+
+    let rules = RouteRules::default();
+    let graph = TrackGraph::new(&net, &rules);
+    let matcher = Matcher::new(&net, &graph, db);
+    let (plans, skipped) = plan_region(region, &net, &feeds, &matcher);
+    // The reference train for minimum running times, read once.
+    let vt612 = ddm::Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
+    let inputs = Inputs { net: &net, graph: &graph, dem: &dem, rules, vt612: &vt612 };
+    let built: Vec<anyhow::Result<Built>> = plans.par_iter().map(|p| build_plan(&inputs, p)).collect();
+
     let mut report = RegionReport {
         region: region.name.clone(),
         bbox: region.bbox,
@@ -178,265 +190,364 @@ pub fn build_region(
         osm_nodes_outside_extract: net.missing_nodes,
         sources,
         tracks: vec![],
-        skipped_routes: vec![],
+        failed: vec![],
+        skipped,
+        stations: vec![],
+        warnings,
         notes: vec![
-            "stop order from OSM route=train relations; GTFS not merged yet".into(),
-            "track times: minimum running time of a VT612 + 7 % margin (estimate)".into(),
+            "stop order and times from GTFS where a feed covers the line, else from OSM route=train relations".into(),
+            format!(
+                "without a timetable: track times = minimum running time of a VT612 + {:.0} % (estimate), dwell {DEFAULT_DWELL_S} s (estimate)",
+                TIME_MARGIN * 100.0
+            ),
+            format!(
+                "speed limits without OSM maxspeed: {DEFAULT_SPEED_KMH} km/h (estimate); supply without an electrified tag: none"
+            ),
+            "elevation: running median 200 m, at most 40 ‰ (EBO §7 branch-line limit), moving average 400 m".into(),
         ],
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut seen_patterns = std::collections::BTreeSet::new();
-    let stops_by_id: std::collections::HashMap<i64, &super::osm::Stop> = net.stops.iter().map(|s| (s.id, s)).collect();
-    // The reference train for the track times, read once.
-    let vt612 = ddm::Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
-    for route in &net.routes {
-        match build_route(&net, &stops_by_id, &graph, &dem, &rules, &vt612, route) {
-            Ok(Some((track, mut tr))) => {
-                let key = tr.stations.join(">");
-                if !seen_patterns.insert(key) {
-                    continue; // same stop pattern as another relation
-                }
+    let mut paths = Vec::new();
+    let mut stations: BTreeMap<String, PlannedStop> = BTreeMap::new();
+    for (plan, result) in plans.iter().zip(built) {
+        match result {
+            Ok((track, mut tr, legs)) => {
                 let file = out.join(format!("{}.xml", track.id));
                 ddm::track::write_track(&track, &file).with_context(|| format!("writing {}", file.display()))?;
                 tr.file = file.display().to_string();
+                for s in &plan.stops {
+                    stations.entry(s.station_id()).or_insert_with(|| s.clone());
+                }
+                paths.push((tr.clone(), legs));
                 report.tracks.push(tr);
             }
-            Ok(None) => report.skipped_routes.push(format!(
-                "{}: fewer than two routable stops in the extract",
-                route.name.clone().unwrap_or_else(|| route.id.to_string())
-            )),
-            Err(e) => report
-                .skipped_routes
-                .push(format!("{}: {e:#}", route.name.clone().unwrap_or_else(|| route.id.to_string()))),
+            Err(e) => report.failed.push(format!("{} ({}): {e:#}", plan.id, plan.name)),
         }
     }
+    report.stations = stations.into_values().collect();
     if report.tracks.is_empty() {
-        bail!("region {}: no track could be built ({} train routes)", region.name, net.routes.len());
+        bail!(
+            "region {}: no track could be built ({} line plans from {} train routes and {} GTFS feeds): {}",
+            region.name,
+            plans.len(),
+            net.routes.len(),
+            feeds.len(),
+            if report.failed.is_empty() { report.skipped.join("; ") } else { report.failed.join("; ") }
+        );
     }
-    write_outputs(&report, out)?;
+    super::report::write_all(&report, &paths, out)?;
     Ok(report)
 }
 
-type Built = (Track, TrackReport);
+/// A track, its report row and the routed path of each section (lat, lon).
+pub type Built = (Track, TrackReport, Vec<Vec<(f64, f64)>>);
 
-fn build_route(
-    net: &RailNetwork,
-    stops_by_id: &std::collections::HashMap<i64, &super::osm::Stop>,
-    graph: &TrackGraph,
-    dem: &Dem,
-    rules: &RouteRules,
-    vt612: &ddm::Vehicle,
-    route: &super::osm::TrainRoute,
-) -> anyhow::Result<Option<Built>> {
-    // Stops in order, one per station (platform and stop position of one station collapse).
-    let mut stops: Vec<(&super::osm::Stop, usize)> = Vec::new();
-    let mut unmatched = 0;
-    for id in &route.stops {
-        let Some(&stop) = stops_by_id.get(id) else {
-            unmatched += 1; // outside the extract
-            continue;
-        };
-        let Some(node) = graph.nearest((stop.lat_deg, stop.lon_deg), 150.0) else {
-            unmatched += 1;
-            continue;
-        };
-        if let Some(last) = stops.last()
-            && haversine_m((last.0.lat_deg, last.0.lon_deg), (stop.lat_deg, stop.lon_deg)) < 300.0
-        {
-            continue;
-        }
-        stops.push((stop, node));
+/// Route a line's stops: each stop may sit on any of its candidate tracks; the choice that
+/// makes the line's whole path cheapest wins (Viterbi over the stops). A pair without any
+/// route is `None`, and the search restarts after it.
+fn route_calls(graph: &TrackGraph, cands: &[Vec<Candidate>], rules: &RouteRules) -> Vec<Option<Route>> {
+    struct Choice {
+        cost: f64,
+        back: Option<(usize, Route)>,
     }
-    if stops.len() < 2 {
-        return Ok(None);
-    }
-    let mut sections = Vec::new();
-    let mut stations: Vec<Station> = Vec::new();
-    let mut unroutable = Vec::new();
-    let (mut length, mut electrified, mut from_osm, mut detour_max, mut voids) = (0.0, 0.0, 0.0, 0.0f64, 0);
-    let (mut gmin, mut gmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    let station_of = |s: &super::osm::Stop| Station {
-        id: s.ds100.clone().unwrap_or_else(|| format!("osm{}", s.id)),
-        name: s.name.clone().unwrap_or_else(|| format!("OSM node {}", s.id)),
-        ds100: s.ds100.clone(),
-        eva: s.uic_ref.clone(),
-        lat_deg: Some(s.lat_deg),
-        lon_deg: Some(s.lon_deg),
-        source: Some("OSM".into()),
-        ..Default::default()
+    let fresh = |c: &[Candidate]| -> Vec<Choice> {
+        c.iter().map(|c| Choice { cost: SNAP_COST_PER_M * c.distance_m, back: None }).collect()
     };
-    for pair in stops.windows(2) {
-        let ((a, na), (b, nb)) = (pair[0], pair[1]);
-        let label = format!("{} → {}", a.name.clone().unwrap_or_default(), b.name.clone().unwrap_or_default());
-        let Some(path) = graph.route(na, nb, rules) else {
-            unroutable.push(label);
-            continue;
-        };
-        // Path points with the attributes of the way leaving each node.
-        let coords: Vec<(f64, f64)> = path.nodes.iter().map(|&n| graph.coords[n]).collect();
-        let cum = super::section::cumulative_m(&coords);
-        let mut points = Vec::with_capacity(coords.len());
-        let mut tunnels: Vec<(f64, f64)> = Vec::new();
-        for (k, &(lat, lon)) in coords.iter().enumerate() {
-            let way = path.ways.get(k + 1).copied().flatten().or(path.ways[k]).map(|w| &net.ways[w]);
-            let speed = way.and_then(|w| w.maxspeed_forward_kmh);
-            let e = way.map(|w| w.electrification.clone()).unwrap_or_default();
-            if k + 1 < coords.len() {
-                let seg = cum[k + 1] - cum[k];
-                if speed.is_some() {
-                    from_osm += seg;
-                }
-                if e.supply_type == 1 {
-                    electrified += seg;
-                }
-                if way.is_some_and(|w| w.tunnel || w.bridge) {
-                    tunnels.push((cum[k], cum[k + 1]));
+    let best = |layer: &[Choice]| -> usize {
+        (0..layer.len()).min_by(|&a, &b| layer[a].cost.total_cmp(&layer[b].cost)).unwrap_or(0)
+    };
+    let mut layers: Vec<Vec<Choice>> = vec![fresh(&cands[0])];
+    for i in 1..cands.len() {
+        let targets: Vec<usize> = cands[i].iter().map(|c| c.node).collect();
+        let mut layer: Vec<Choice> = cands[i].iter().map(|_| Choice { cost: f64::INFINITY, back: None }).collect();
+        for (k, prev) in layers[i - 1].iter().enumerate() {
+            if !prev.cost.is_finite() {
+                continue;
+            }
+            for (j, r) in graph.route_many(cands[i - 1][k].node, &targets, rules).into_iter().enumerate() {
+                let Some(r) = r else { continue };
+                let c = prev.cost
+                    + r.length_m
+                    + rules.reversal_cost_m * r.reversals as f64
+                    + SNAP_COST_PER_M * cands[i][j].distance_m;
+                if c < layer[j].cost {
+                    layer[j] = Choice { cost: c, back: Some((k, r)) };
                 }
             }
-            points.push(PathPoint {
-                s_m: cum[k],
-                lat_deg: lat,
-                lon_deg: lon,
-                max_speed_kmh: speed.unwrap_or(DEFAULT_SPEED_KMH),
-                supply_type: match e.supply_type {
-                    1 => SupplyType::Overhead,
-                    2 => SupplyType::ThirdRail,
-                    _ => SupplyType::None,
-                },
-                voltage_v: e.voltages_v.first().copied(),
-                frequency_hz: e.frequencies_hz.first().copied(),
-                tunnel: way.is_some_and(|w| w.tunnel),
-            });
         }
-        let profile = dem
-            // A 400 m moving average: railway gradients change over hundreds of metres [E].
-            .profile(&coords, 25.0, 400.0, |s| tunnels.iter().any(|&(x, y)| s >= x && s <= y))
-            .with_context(|| format!("stage dem, {label}"))?;
-        voids += profile.voids_filled;
-        let subs = subsections(&points, &profile, &SectionRules::default());
-        for s in &subs {
-            gmin = gmin.min(s.inclination_permille);
-            gmax = gmax.max(s.inclination_permille);
+        if layer.iter().all(|c| !c.cost.is_finite()) {
+            layer = fresh(&cands[i]); // no route into stop i: start again from it
         }
-        length += path.length_m;
-        detour_max =
-            detour_max.max(path.length_m / haversine_m((a.lat_deg, a.lon_deg), (b.lat_deg, b.lon_deg)).max(1.0));
-        let (sa, sb) = (station_of(a), station_of(b));
+        layers.push(layer);
+    }
+    let mut legs = vec![None; cands.len() - 1];
+    let mut j = best(&layers[cands.len() - 1]);
+    for i in (1..cands.len()).rev() {
+        match layers[i][j].back.take() {
+            Some((k, r)) => {
+                legs[i - 1] = Some(r);
+                j = k;
+            }
+            None => j = best(&layers[i - 1]),
+        }
+    }
+    legs
+}
+
+fn station_of(s: &PlannedStop, elevation_m: Option<f64>) -> Station {
+    let mut source = vec![];
+    if let (Some(n), Some(sc)) = (&s.db_name, s.db_score) {
+        source.push(format!("DB station list: {n} (score {sc:.2})"));
+    }
+    if let (Some(id), Some(sc)) = (s.osm_id, s.osm_score) {
+        source.push(format!("OSM node {id} (score {sc:.2})"));
+    }
+    if let Some(g) = &s.gtfs_id {
+        source.push(format!("GTFS stop {g}"));
+    }
+    Station {
+        id: s.station_id(),
+        name: s.name.clone(),
+        ds100: s.ds100.clone(),
+        eva: s.eva.clone(),
+        lat_deg: Some(s.lat_deg),
+        lon_deg: Some(s.lon_deg),
+        elevation_m,
+        source: Some(source.join("; ")),
+        ..Default::default()
+    }
+}
+
+/// Totals of a track, accumulated pair by pair.
+#[derive(Default)]
+struct Tally {
+    length: f64,
+    electrified: f64,
+    speed_from_osm: f64,
+    supply_from_osm: f64,
+    voids: usize,
+    grade_min: f64,
+    grade_max: f64,
+}
+
+fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
+    let cands: Vec<Vec<Candidate>> = plan
+        .stops
+        .iter()
+        .map(|s| inp.graph.candidates((s.lat_deg, s.lon_deg), STOP_TRACK_RADIUS_M, CANDIDATES_PER_STOP))
+        .collect();
+    let legs = route_calls(inp.graph, &cands, &inp.rules);
+    // The longest run of routed pairs becomes the track; the rest is reported.
+    let routed: Vec<bool> = legs.iter().map(Option::is_some).collect();
+    let (mut a, mut b, mut start) = (0, 0, None);
+    for (i, &r) in routed.iter().chain(std::iter::once(&false)).enumerate() {
+        match (r, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                if i - s > b - a {
+                    (a, b) = (s, i);
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    let label = |i: usize| format!("{} → {}", plan.stops[i].name, plan.stops[i + 1].name);
+    let unroutable: Vec<String> = (0..legs.len()).filter(|&i| legs[i].is_none()).map(label).collect();
+    if a == b {
+        bail!("stage route: no stop pair is routable over the track graph: {}", unroutable.join(", "));
+    }
+    let mut clipped = plan.clipped.clone();
+    clipped.extend((0..plan.stops.len()).filter(|&i| i < a || i > b).map(|i| plan.stops[i].name.clone()));
+
+    let mut t = Tally { grade_min: f64::INFINITY, grade_max: f64::NEG_INFINITY, ..Default::default() };
+    let (mut sections, mut stations, mut pairs, mut geo) = (Vec::new(), Vec::<Station>::new(), Vec::new(), Vec::new());
+    let mut previous: Option<&Route> = None;
+    for i in a..b {
+        let path = legs[i].as_ref().expect("routed run");
+        let (from, to) = (&plan.stops[i], &plan.stops[i + 1]);
+        let (subs, profile_ends) = section_of(inp, path, &mut t).with_context(|| label(i))?;
+        // Reversing in the start station: the path leaves along the track it arrived on.
+        let reversal_in_station = previous.is_some_and(|p| {
+            p.nodes.len() >= 2 && path.nodes.len() >= 2 && p.nodes[p.nodes.len() - 2] == path.nodes[1]
+        });
+        previous = Some(path);
+        let (sa, sb) = (station_of(from, Some(profile_ends.0)), station_of(to, Some(profile_ends.1)));
         if !stations.iter().any(|s| s.id == sa.id) {
             stations.push(sa.clone());
         }
         if !stations.iter().any(|s| s.id == sb.id) {
             stations.push(sb.clone());
         }
+        let direct = haversine_m((from.lat_deg, from.lon_deg), (to.lat_deg, to.lon_deg)).max(1.0);
+        pairs.push(PairReport {
+            from: from.name.clone(),
+            to: to.name.clone(),
+            length_m: path.length_m,
+            direct_m: direct,
+            detour_ratio: path.length_m / direct,
+            reversals: path.reversals,
+            reversal_in_station,
+            scheduled_s: plan.running_s[i],
+            min_time_s: None,
+        });
+        geo.push(path.nodes.iter().map(|&n| inp.graph.coords[n]).collect());
+        let timetable = if plan.running_s[i].is_some() { "GTFS" } else { "OSM route relation, no timetable" };
         sections.push(Section {
             from: sa.id,
             to: sb.id,
-            stationary_time_s: if sections.is_empty() { 0.0 } else { 30.0 },
+            stationary_time_s: if i == a { 0.0 } else { from.dwell_s.unwrap_or(DEFAULT_DWELL_S) },
+            track_time_s: plan.running_s[i],
+            reversal: reversal_in_station,
             subsections: subs,
-            source: Some("OSM route relation; dwell 30 s estimate".into()),
+            source: Some(format!("{timetable}; path over OSM tracks")),
             ..Default::default()
         });
     }
-    if sections.is_empty() {
-        return Ok(None);
-    }
-    let line = route.reference.clone().or(route.name.clone()).unwrap_or_default();
-    let id = format!("osm-{}", route.id);
     let mut track = Track {
-        id: id.clone(),
-        name: route.name.clone().unwrap_or_else(|| id.clone()),
+        id: plan.id.clone(),
+        name: plan.name.clone(),
         provenance: Provenance {
             created_by: Some(format!("torpa {} tracks", env!("CARGO_PKG_VERSION"))),
-            license: Some("© OpenStreetMap contributors, ODbL 1.0; elevation SRTM/Copernicus".into()),
-            sources: vec![SourceRef { id: "osm".into(), description: format!("route relation {}", route.id) }],
+            license: Some(
+                "© OpenStreetMap contributors, ODbL 1.0; elevation SRTM/Copernicus; timetable and stations DELFI e.V./DB, CC BY 4.0"
+                    .into(),
+            ),
+            sources: vec![SourceRef { id: "plan".into(), description: plan_source_text(&plan.source) }],
             notes: vec![format!("speed limits without maxspeed: {DEFAULT_SPEED_KMH} km/h (estimate)")],
             ..Default::default()
         },
         stations,
         sections,
     };
-    // Track times: minimum running time of a VT612 + 7 % (no timetable merged yet).
+    // The reference train's minimum running times: track times where there is no timetable,
+    // and the check of the timetable where there is.
     let min = ddm::simulate(
         &track,
-        vt612,
+        inp.vt612,
         ddm::Strategy::MinimumTime,
         &ddm::SimOptions { record: false, ..Default::default() },
     );
-    if let Ok(r) = min {
-        for (s, rs) in track.sections.iter_mut().zip(&r.sections) {
-            s.track_time_s = Some((rs.running_time_s * 1.07 / 10.0).ceil() * 10.0);
+    let mut ratio: Option<f64> = None;
+    if let Ok(r) = &min {
+        for ((s, rs), pair) in track.sections.iter_mut().zip(&r.sections).zip(pairs.iter_mut()) {
+            pair.min_time_s = Some(rs.running_time_s);
+            match s.track_time_s {
+                Some(sched) => ratio = Some(ratio.unwrap_or(0.0).max(rs.running_time_s / sched.max(1.0))),
+                None => s.track_time_s = Some((rs.running_time_s * (1.0 + TIME_MARGIN) / 10.0).ceil() * 10.0),
+            }
         }
     }
+    let length = t.length.max(1.0);
     let report = TrackReport {
-        track: id,
-        line,
-        route_relation: route.id,
+        track: plan.id.clone(),
+        line: plan.line.clone(),
+        name: plan.name.clone(),
+        source: plan.source.clone(),
+        route_ids: match &plan.source {
+            PlanSource::Gtfs { route_id, .. } => route_id.clone(),
+            PlanSource::Osm { relation } => relation.to_string(),
+        },
         stations: track.stations.iter().map(|s| s.name.clone()).collect(),
-        length_m: length,
-        electrified_share: electrified / length.max(1.0),
-        speed_from_osm_share: from_osm / length.max(1.0),
+        length_m: t.length,
+        electrified_share: t.electrified / length,
+        speed_from_osm_share: t.speed_from_osm / length,
         default_speed_kmh: DEFAULT_SPEED_KMH,
-        unmatched_stops: unmatched,
+        supply_from_osm_share: t.supply_from_osm / length,
+        timetable: if plan.running_s.iter().all(Option::is_some) {
+            "gtfs".into()
+        } else {
+            format!("min-time + {:.0} %", TIME_MARGIN * 100.0)
+        },
+        unmatched_stops: plan.unmatched.clone(),
+        clipped_stops: clipped,
         unroutable_pairs: unroutable,
-        detour_ratio_max: detour_max,
-        dem_voids_filled: voids,
-        grade_min_permille: gmin,
-        grade_max_permille: gmax,
+        detour_ratio_max: pairs.iter().map(|p| p.detour_ratio).fold(0.0, f64::max),
+        timetable_ratio_max: ratio,
+        dem_voids_filled: t.voids,
+        grade_min_permille: t.grade_min,
+        grade_max_permille: t.grade_max,
+        pairs,
         file: String::new(),
     };
-    Ok(Some((track, report)))
+    if let Err(e) = min {
+        bail!("stage time: the reference train cannot drive {}: {e}", plan.id);
+    }
+    Ok((track, report, geo))
 }
 
-fn write_outputs(report: &RegionReport, out: &Path) -> anyhow::Result<()> {
-    use polars::prelude::{Column, DataFrame, ParquetWriter};
-    let t = &report.tracks;
-    let mut df = DataFrame::new(
-        t.len(),
-        vec![
-            Column::new("track".into(), t.iter().map(|r| r.track.as_str()).collect::<Vec<_>>()),
-            Column::new("line".into(), t.iter().map(|r| r.line.as_str()).collect::<Vec<_>>()),
-            Column::new("route_relation".into(), t.iter().map(|r| r.route_relation).collect::<Vec<_>>()),
-            Column::new("stations".into(), t.iter().map(|r| r.stations.join(" – ")).collect::<Vec<_>>()),
-            Column::new("length_m".into(), t.iter().map(|r| r.length_m).collect::<Vec<_>>()),
-            Column::new("electrified_share".into(), t.iter().map(|r| r.electrified_share).collect::<Vec<_>>()),
-            Column::new(
-                "source_checksums".into(),
-                vec![report.sources.values().cloned().collect::<Vec<_>>().join(","); t.len()],
-            ),
-        ],
-    )
-    .map_err(|e| anyhow::anyhow!("index table: {e}"))?;
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes).finish(&mut df).map_err(|e| anyhow::anyhow!("index table: {e}"))?;
-    ddm::atomic::write(&out.join("index.parquet"), &bytes)?;
-    ddm::atomic::write(&out.join("report.json"), serde_json::to_string_pretty(report)?.as_bytes())?;
-    let mut md = format!(
-        "# Tracks of region {}\n\n| track | line | km | electrified | speed from OSM | max detour | grades ‰ | unroutable |\n|---|---|---|---|---|---|---|---|\n",
-        report.region
-    );
-    for r in t {
-        md.push_str(&format!(
-            "| {} | {} | {:.1} | {:.0} % | {:.0} % | {:.2} | {:.1} … {:.1} | {} |\n",
-            r.track,
-            r.line,
-            r.length_m / 1e3,
-            r.electrified_share * 100.0,
-            r.speed_from_osm_share * 100.0,
-            r.detour_ratio_max,
-            r.grade_min_permille,
-            r.grade_max_permille,
-            r.unroutable_pairs.len()
-        ));
+fn plan_source_text(s: &PlanSource) -> String {
+    match s {
+        PlanSource::Gtfs { feed, route_id, trips } => format!("GTFS {feed}, route {route_id}, {trips} trips"),
+        PlanSource::Osm { relation } => format!("OSM route relation {relation}"),
     }
-    md.push_str(&format!(
-        "\n{} rail ways in the extract, {} way nodes outside it (lines clipped to their covered stop pairs).\n\nSkipped routes: {}\n\nNotes:\n",
-        report.osm_rail_ways,
-        report.osm_nodes_outside_extract,
-        report.skipped_routes.len()
-    ));
-    for n in &report.notes {
-        md.push_str(&format!("- {n}\n"));
+}
+
+/// The subsections of one routed pair, and the elevation at its two ends.
+fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<ddm::track::Subsection>, (f64, f64))> {
+    // Path points with the attributes of the way leaving each node.
+    let coords: Vec<(f64, f64)> = path.nodes.iter().map(|&n| inp.graph.coords[n]).collect();
+    let cum = super::section::cumulative_m(&coords);
+    let mut points = Vec::with_capacity(coords.len());
+    let mut structures: Vec<(f64, f64)> = Vec::new();
+    for (k, &(lat, lon)) in coords.iter().enumerate() {
+        let way = path.ways.get(k + 1).copied().flatten().or(path.ways[k]).map(|w| &inp.net.ways[w]);
+        let speed = way.and_then(|w| {
+            // Against the way's direction the `:backward` limit applies.
+            let (here, next) = (path.nodes[k], path.nodes[(k + 1).min(path.nodes.len() - 1)]);
+            let (h, n) = (inp.graph.osm_ids[here], inp.graph.osm_ids[next]);
+            let pos = |id: i64| w.nodes.iter().position(|&x| x == id);
+            match (pos(h), pos(n)) {
+                (Some(i), Some(j)) if j < i => w.maxspeed_backward_kmh.or(w.maxspeed_forward_kmh),
+                _ => w.maxspeed_forward_kmh,
+            }
+        });
+        let e = way.map(|w| w.electrification.clone()).unwrap_or_default();
+        if k + 1 < coords.len() {
+            let seg = cum[k + 1] - cum[k];
+            if speed.is_some() {
+                t.speed_from_osm += seg;
+            }
+            if e.supply_type == 1 {
+                t.electrified += seg;
+            }
+            if way.is_some_and(|w| w.electrification.tag.is_some()) {
+                t.supply_from_osm += seg;
+            }
+            match way {
+                // The DEM at a portal reads the slope above it: the ground ends are taken a
+                // margin outside the tunnel.
+                Some(w) if w.tunnel => structures.push((cum[k] - PORTAL_MARGIN_M, cum[k + 1] + PORTAL_MARGIN_M)),
+                Some(w) if w.bridge => structures.push((cum[k], cum[k + 1])),
+                _ => {}
+            }
+        }
+        points.push(PathPoint {
+            s_m: cum[k],
+            lat_deg: lat,
+            lon_deg: lon,
+            max_speed_kmh: speed.unwrap_or(DEFAULT_SPEED_KMH),
+            supply_type: match e.supply_type {
+                1 => SupplyType::Overhead,
+                2 => SupplyType::ThirdRail,
+                _ => SupplyType::None,
+            },
+            voltage_v: e.voltages_v.first().copied(),
+            frequency_hz: e.frequencies_hz.first().copied(),
+            tunnel: way.is_some_and(|w| w.tunnel),
+        });
     }
-    ddm::atomic::write(&out.join("report.md"), md.as_bytes())?;
-    Ok(())
+    let profile = inp
+        .dem
+        .profile(&coords, &ProfileRules::default(), |s| structures.iter().any(|&(x, y)| s >= x && s <= y))
+        .context("stage dem")?;
+    t.voids += profile.voids_filled;
+    let subs = subsections(&points, &profile, &SectionRules::default());
+    for s in &subs {
+        t.grade_min = t.grade_min.min(s.inclination_permille);
+        t.grade_max = t.grade_max.max(s.inclination_permille);
+    }
+    t.length += path.length_m;
+    let ends = (profile.elevation_m[0], *profile.elevation_m.last().expect("a profile has samples"));
+    Ok((subs, ends))
 }

@@ -1,0 +1,116 @@
+//! Region configs (`config/regions/*.toml`): a name, an area and the sources to build its
+//! tracks from — an OSM extract, elevation rasters, GTFS feeds and optionally the DB station
+//! list — each a file name in the cache or mirror, with the URL to fetch it from.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use serde::Deserialize;
+
+use super::fetch::{Fetcher, Source};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    pub name: String,
+    pub url: Option<String>,
+    pub sha256: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TileSpec {
+    /// First and last tile latitude / longitude (south-west corners, degrees).
+    pub lat: [i32; 2],
+    pub lon: [i32; 2],
+    /// URL pattern with {NS}, {lat:02}, {EW}, {lon:03}.
+    pub url: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OsmSpec {
+    pub source: SourceSpec,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemSpec {
+    #[serde(default)]
+    pub sources: Vec<SourceSpec>,
+    pub tiles: Option<TileSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GtfsSpec {
+    #[serde(default)]
+    pub sources: Vec<SourceSpec>,
+}
+
+/// The DB station list (`db-stations` ndjson), for station names, EVA numbers and DS100 codes.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StationsSpec {
+    pub source: SourceSpec,
+}
+
+/// A region config (`config/regions/*.toml`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    pub name: String,
+    /// west, south, east, north.
+    pub bbox: [f64; 4],
+    pub osm: OsmSpec,
+    pub dem: DemSpec,
+    pub gtfs: GtfsSpec,
+    pub stations: Option<StationsSpec>,
+}
+
+impl Region {
+    pub fn load(path: &Path) -> anyhow::Result<Region> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let r: Region = toml::from_str(&text).with_context(|| format!("region {}", path.display()))?;
+        let [w, s, e, n] = r.bbox;
+        if !(w < e && s < n && (-180.0..=180.0).contains(&w) && (-90.0..=90.0).contains(&s)) {
+            bail!("region {}: bbox {:?} is not [west, south, east, north] in degrees", path.display(), r.bbox);
+        }
+        Ok(r)
+    }
+
+    /// Whether a point (lat, lon) lies in the region's area.
+    pub fn contains(&self, lat: f64, lon: f64) -> bool {
+        let [w, s, e, n] = self.bbox;
+        (s..=n).contains(&lat) && (w..=e).contains(&lon)
+    }
+
+    /// The DEM sources: listed files, and tiles expanded from the pattern.
+    pub fn dem_sources(&self) -> Vec<SourceSpec> {
+        let mut out = self.dem.sources.clone();
+        if let Some(t) = &self.dem.tiles {
+            for lat in t.lat[0]..=t.lat[1] {
+                for lon in t.lon[0]..=t.lon[1] {
+                    let url = t
+                        .url
+                        .replace("{NS}", if lat >= 0 { "N" } else { "S" })
+                        .replace("{EW}", if lon >= 0 { "E" } else { "W" })
+                        .replace("{lat:02}", &format!("{:02}", lat.abs()))
+                        .replace("{lon:03}", &format!("{:03}", lon.abs()));
+                    let name = format!("dem/{}", url.rsplit('/').next().unwrap_or("tile.tif"));
+                    out.push(SourceSpec { name, url: Some(url), sha256: None });
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Fetch a source into the cache (or find it in the mirror).
+pub fn fetch(f: &Fetcher, s: &SourceSpec) -> anyhow::Result<PathBuf> {
+    let source = Source { url: s.url.clone().unwrap_or_default(), name: s.name.clone(), sha256: s.sha256.clone() };
+    if f.mirror.is_none() && s.url.is_none() {
+        bail!("{}: no URL and no mirror: give --mirror DIR (or TORPA_MIRROR)", s.name);
+    }
+    Ok(f.fetch(&source)?.0)
+}
