@@ -1,92 +1,367 @@
-//! `torpa tracks` on the sample regions: XML valid against the schema, drivable by `torpa simulate`.
+//! `torpa tracks` on the sample regions (read from `../shared/data` or `TORPA_SAMPLE_DATA` at
+//! run time, never committed): XML valid against the schema and drivable by `torpa simulate`,
+//! GTFS merged where a feed covers a line, every output read back; and the errors a user gets
+//! from broken sources.
 
-use crate::{out_dir, root, torpa};
+use std::path::{Path, PathBuf};
 
-fn sample_data() -> Option<std::path::PathBuf> {
-    let p = std::env::var_os("TORPA_SAMPLE_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared/data"));
+use polars::prelude::*;
+
+use crate::{json, out_dir, root, torpa};
+
+fn sample_data() -> Option<PathBuf> {
+    let p = std::env::var_os("TORPA_SAMPLE_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data"));
     if p.join("osm").is_dir() {
-        Some(p)
+        Some(p.canonicalize().unwrap())
     } else {
         println!("skipped: sample data {} is absent (set TORPA_SAMPLE_DATA)", p.display());
         None
     }
 }
 
-#[test]
-fn sample_regions_build_tracks_that_validate_and_drive() {
-    let Some(data) = sample_data() else { return };
-    for region in ["lauf", "heidelberg"] {
-        let out = out_dir(&format!("tracks-{region}"));
-        let o = torpa(&[
-            "tracks",
-            "--region",
-            &format!("config/regions/{region}.toml"),
-            "--mirror",
-            data.to_str().unwrap(),
-            "--cache",
-            out.join("cache").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{region}: {}", String::from_utf8_lossy(&o.stderr));
-        let xmls: Vec<_> = std::fs::read_dir(&out)
-            .unwrap()
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "xml"))
-            .collect();
-        assert!(!xmls.is_empty(), "{region}: no tracks");
-        for x in &xmls {
-            let v = std::process::Command::new("xmllint")
-                .args(["--noout", "--schema", "data/schema/track.xsd", x.to_str().unwrap()])
-                .current_dir(root())
-                .output()
-                .expect("xmllint (make deps installs it)");
-            assert!(v.status.success(), "{}: {}", x.display(), String::from_utf8_lossy(&v.stderr));
-        }
-        let report: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
-        assert_eq!(report["tracks"].as_array().unwrap().len(), xmls.len());
-        assert!(out.join("index.parquet").exists() && out.join("report.md").exists());
-        if region == "heidelberg" {
-            // The S-Bahn along the Neckar: under the 15 kV wire.
-            let wired = report["tracks"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .filter(|t| t["electrified_share"].as_f64().unwrap() > 0.99)
-                .count();
-            assert!(wired >= 5, "{wired} electrified tracks");
-        }
-        // Every generated track is drivable.
+fn tracks(region: &Path, mirror: &Path, out: &Path) -> std::process::Output {
+    torpa(&[
+        "tracks",
+        "--region",
+        region.to_str().unwrap(),
+        "--mirror",
+        mirror.to_str().unwrap(),
+        "--cache",
+        out.with_extension("cache").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
+fn xml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "xml")).collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn read_parquet(path: &Path) -> DataFrame {
+    ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap()
+}
+
+fn haversine_m(a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (la1, lo1, la2, lo2) = (a.0.to_radians(), a.1.to_radians(), b.0.to_radians(), b.1.to_radians());
+    let h = ((la2 - la1) / 2.0).sin().powi(2) + la1.cos() * la2.cos() * ((lo2 - lo1) / 2.0).sin().powi(2);
+    2.0 * 6_371_008.8 * h.sqrt().asin()
+}
+
+/// What every region's output must satisfy: schema-valid XML, each track drivable, the index,
+/// stations table and GeoJSON consistent with the report.
+fn check_outputs(out: &Path) -> serde_json::Value {
+    let xmls = xml_files(out);
+    assert!(!xmls.is_empty(), "{}: no tracks", out.display());
+    for x in &xmls {
+        let v = std::process::Command::new("xmllint")
+            .args(["--noout", "--schema", "data/schema/track.xsd", x.to_str().unwrap()])
+            .current_dir(root())
+            .output()
+            .expect("xmllint (make deps installs it)");
+        assert!(v.status.success(), "{}: {}", x.display(), String::from_utf8_lossy(&v.stderr));
         let sim = out.join("sim");
-        let o = torpa(&["simulate", "--track", xmls[0].to_str().unwrap(), "--out", sim.to_str().unwrap()]);
-        assert!(o.status.success(), "{}: {}", xmls[0].display(), String::from_utf8_lossy(&o.stderr));
-        std::fs::remove_dir_all(out).unwrap();
+        let o = torpa(&["simulate", "--track", x.to_str().unwrap(), "--out", sim.to_str().unwrap()]);
+        assert!(o.status.success(), "{}: {}", x.display(), String::from_utf8_lossy(&o.stderr));
+        let s = json(&sim.join("summary.json"));
+        assert!(s["distance_m"].as_f64().unwrap() > 0.0);
+    }
+    let report = json(&out.join("report.json"));
+    let tracks = report["tracks"].as_array().unwrap();
+    assert_eq!(tracks.len(), xmls.len());
+    // index.parquet: one row per track, lengths as in the report.
+    let index = read_parquet(&out.join("index.parquet"));
+    assert_eq!(index.height(), tracks.len());
+    let lengths: f64 = index.column("length_m").unwrap().f64().unwrap().into_no_null_iter().sum();
+    let reported: f64 = tracks.iter().map(|t| t["length_m"].as_f64().unwrap()).sum();
+    assert!((lengths - reported).abs() < 1e-6 * reported);
+    for c in ["line", "route_ids", "stations", "electrified_share", "source_checksums"] {
+        assert!(index.column(c).is_ok(), "index.parquet has no {c}");
+    }
+    // stations.parquet: every station of every track, with its match scores.
+    let stations = read_parquet(&out.join("stations.parquet"));
+    let col = stations.column("station_id").unwrap().str().unwrap();
+    let ids: std::collections::BTreeSet<String> =
+        (0..stations.height()).filter_map(|i| col.get(i).map(str::to_string)).collect();
+    for x in &xmls {
+        let track = ddm::read_track(x).unwrap();
+        for s in &track.stations {
+            assert!(ids.contains(&s.id), "{}: station {} not in stations.parquet", x.display(), s.id);
+        }
+    }
+    // paths.geojson: one line per stop pair, as long as the routed pair.
+    let geo = json(&out.join("paths.geojson"));
+    let features = geo["features"].as_array().unwrap();
+    let pairs: usize = tracks.iter().map(|t| t["pairs"].as_array().unwrap().len()).sum();
+    assert_eq!(features.len(), pairs);
+    for f in features {
+        let c: Vec<(f64, f64)> = f["geometry"]["coordinates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p[1].as_f64().unwrap(), p[0].as_f64().unwrap()))
+            .collect();
+        let len: f64 = c.windows(2).map(|w| haversine_m(w[0], w[1])).sum();
+        let expect = f["properties"]["length_m"].as_f64().unwrap();
+        assert!((len - expect).abs() < 0.001 * expect + 0.2, "{len} vs {expect}");
+    }
+    report
+}
+
+#[test]
+fn lauf_merges_the_s2_timetable_and_the_osm_lines() {
+    let Some(data) = sample_data() else { return };
+    let out = out_dir("tracks-lauf");
+    let o = tracks(&root().join("config/regions/lauf.toml"), &data, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = check_outputs(&out);
+    let built = report["tracks"].as_array().unwrap();
+    // The S2 from the GTFS feed, clipped to the two stations the extract covers.
+    let s2 = built.iter().find(|t| t["line"] == "S2").expect("the S2 track");
+    assert_eq!(s2["source"]["kind"], "gtfs");
+    assert_eq!(s2["timetable"], "gtfs");
+    let stations: Vec<&str> = s2["stations"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    assert_eq!(stations, ["Lauf West", "Lauf (links Pegnitz)"]);
+    let clipped: Vec<&str> = s2["clipped_stops"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    assert!(clipped.contains(&"Nürnberg Hbf") && clipped.contains(&"Schwabach"), "{clipped:?}");
+    let track = ddm::read_track(&out.join(s2["file"].as_str().unwrap())).unwrap();
+    // DB station list: EVA and DS100 (db-stations 5.0.2).
+    let ids: Vec<(Option<&str>, Option<&str>)> =
+        track.stations.iter().map(|s| (s.eva.as_deref(), s.ds100.as_deref())).collect();
+    assert_eq!(ids, [(Some("8003587"), Some("NLLW")), (Some("8003580"), Some("NLL"))]);
+    // 11:24 from Lauf West, 11:26 at Lauf (links Pegnitz).
+    assert_eq!(track.sections.len(), 1);
+    assert_eq!(track.sections[0].track_time_s, Some(120.0));
+    // 15 kV 16.7 Hz from OSM; the route is about 1 km (the stations are 870 m apart).
+    let len = track.length_m();
+    assert!((950.0..1150.0).contains(&len), "{len}");
+    assert!(track.sections[0].subsections.iter().all(|s| s.voltage_v == Some(15000.0)));
+    // The reference train keeps the timetable on this path.
+    assert!(s2["timetable_ratio_max"].as_f64().unwrap() < 1.0);
+    // The OSM relations give the lines the feed does not have, with min-time track times.
+    assert!(built.iter().any(|t| t["source"]["kind"] == "osm" && t["timetable"] == "min-time + 7 %"));
+    // The same stops from an OSM relation are not written twice.
+    let skipped = report["skipped"].as_array().unwrap();
+    assert!(skipped.iter().any(|s| s.as_str().unwrap().contains("same stations as")));
+
+    // Same inputs → byte-identical outputs, wherever the output and cache are.
+    let again = out_dir("tracks-lauf-again");
+    let o = tracks(&root().join("config/regions/lauf.toml"), &data, &again);
+    assert!(o.status.success());
+    for f in ["report.json", "index.parquet", "stations.parquet", "paths.geojson", "report.md"] {
+        assert!(std::fs::read(out.join(f)).unwrap() == std::fs::read(again.join(f)).unwrap(), "{f} differs");
+    }
+    for x in xml_files(&out) {
+        assert_eq!(std::fs::read(&x).unwrap(), std::fs::read(again.join(x.file_name().unwrap())).unwrap());
+    }
+    for d in [out.clone(), again.clone(), out.with_extension("cache"), again.with_extension("cache")] {
+        let _ = std::fs::remove_dir_all(d); // the cache stays empty with a mirror
     }
 }
 
 #[test]
-fn a_region_whose_mirror_lacks_a_source_fails_naming_it() {
-    let dir = out_dir("tracks-empty");
-    std::fs::create_dir_all(dir.join("mirror")).unwrap();
-    let o = torpa(&[
-        "tracks",
-        "--region",
-        "config/regions/lauf.toml",
-        "--mirror",
-        dir.join("mirror").to_str().unwrap(),
-        "--out",
-        dir.join("out").to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
+fn heidelberg_gives_the_neckar_valley_s_bahn() {
+    let Some(data) = sample_data() else { return };
+    let out = out_dir("tracks-heidelberg");
+    let o = tracks(&root().join("config/regions/heidelberg.toml"), &data, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = check_outputs(&out);
+    let built = report["tracks"].as_array().unwrap();
+    // S-Bahn lines from Heidelberg Hbf along the Neckar, stop order from the OSM relations.
+    let neckar: Vec<&serde_json::Value> = built
+        .iter()
+        .filter(|t| t["line"].as_str().unwrap().starts_with('S'))
+        .filter(|t| {
+            let s: Vec<&str> = t["stations"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+            s.contains(&"Heidelberg Hbf") && s.iter().any(|n| n.starts_with("Neckargemünd"))
+        })
+        .collect();
+    assert!(neckar.len() >= 2, "{} Neckar valley S-Bahn tracks", neckar.len());
+    for t in &neckar {
+        assert_eq!(t["source"]["kind"], "osm");
+        // Under the 15 kV 16.7 Hz wire, with speed limits from OSM on most of the length.
+        assert!(t["electrified_share"].as_f64().unwrap() > 0.99, "{}", t["track"]);
+        assert!(t["speed_from_osm_share"].as_f64().unwrap() > 0.5, "{}", t["track"]);
+        let track = ddm::read_track(&out.join(t["file"].as_str().unwrap())).unwrap();
+        for s in track.sections.iter().flat_map(|s| &s.subsections) {
+            assert_eq!((s.voltage_v, s.frequency_hz), (Some(15000.0), Some(16.7)));
+        }
+        // Stations carry the DB list's EVA numbers.
+        assert!(track.stations.iter().filter(|s| s.eva.is_some()).count() >= track.stations.len() - 1);
+    }
+    for t in built {
+        // Railway-like gradients: nothing beyond the 40 ‰ limit, and the stops on the right
+        // tracks (no detour beyond the Neckar's bends).
+        let (lo, hi) = (t["grade_min_permille"].as_f64().unwrap(), t["grade_max_permille"].as_f64().unwrap());
+        assert!(lo >= -40.0 - 1e-9 && hi <= 40.0 + 1e-9, "{}: {lo} … {hi}", t["track"]);
+        assert!(t["detour_ratio_max"].as_f64().unwrap() < 1.6, "{}", t["track"]);
+        assert!(t["unroutable_pairs"].as_array().unwrap().is_empty(), "{}", t["track"]);
+    }
+    // The IC feed touches Heidelberg Hbf only: no GTFS track, no error.
+    assert!(report["failed"].as_array().unwrap().is_empty(), "{:?}", report["failed"]);
+    std::fs::remove_dir_all(&out).unwrap();
+    let _ = std::fs::remove_dir_all(out.with_extension("cache"));
+}
+
+/// A mirror holding the lauf sources, with one replaced.
+fn lauf_mirror(dir: &Path, data: &Path, replace: &str, with: &dyn Fn(&Path)) -> PathBuf {
+    let m = dir.join("mirror");
+    for f in [
+        "osm/lauf-200115.osm.pbf",
+        "dem/N49E011.hgt.zip",
+        "gtfs/s2_nuernberg_lauf.zip",
+        "stations/db-stations-full.ndjson",
+    ] {
+        let p = m.join(f);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        if f == replace {
+            with(&p);
+        } else {
+            std::os::unix::fs::symlink(data.join(f), &p).unwrap();
+        }
+    }
+    m
+}
+
+fn fails_with(o: &std::process::Output, out: &Path, expect: &[&str]) {
+    assert!(!o.status.success(), "expected a failure");
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("stage fetch (osm)")
-            && err.contains("osm/lauf-200115.osm.pbf")
-            && err.contains("not in the mirror"),
-        "{err}"
+    for e in expect {
+        assert!(err.contains(e), "stderr lacks {e:?}: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    // Nothing half-written.
+    assert!(xml_files(out).is_empty() && !out.join("report.json").exists());
+}
+
+#[test]
+fn broken_sources_fail_naming_the_source_and_the_stage() {
+    let Some(data) = sample_data() else { return };
+    let dir = out_dir("tracks-broken");
+    let lauf = root().join("config/regions/lauf.toml");
+
+    // A truncated PBF.
+    let d = dir.join("pbf");
+    let pbf = data.join("osm/lauf-200115.osm.pbf");
+    let m = lauf_mirror(&d, &data, "osm/lauf-200115.osm.pbf", &|p| {
+        let bytes = std::fs::read(&pbf).unwrap();
+        std::fs::write(p, &bytes[..bytes.len() * 3 / 5]).unwrap();
+    });
+    fails_with(&tracks(&lauf, &m, &d.join("out")), &d.join("out"), &["stage osm", "lauf-200115.osm.pbf"]);
+
+    // A GTFS feed without stop_times.txt.
+    let d = dir.join("gtfs");
+    let m = lauf_mirror(&d, &data, "gtfs/s2_nuernberg_lauf.zip", &|p| {
+        let mut z = ::zip::ZipWriter::new(std::fs::File::create(p).unwrap());
+        let opts = ::zip::write::SimpleFileOptions::default().compression_method(::zip::CompressionMethod::Deflated);
+        for (name, text) in [
+            ("routes.txt", "route_id,route_type\nr,2\n"),
+            ("trips.txt", "route_id,trip_id\nr,t\n"),
+            ("stops.txt", "stop_id,stop_name\ns,S\n"),
+        ] {
+            z.start_file(name, opts).unwrap();
+            std::io::Write::write_all(&mut z, text.as_bytes()).unwrap();
+        }
+        z.finish().unwrap();
+    });
+    fails_with(
+        &tracks(&lauf, &m, &d.join("out")),
+        &d.join("out"),
+        &["stage gtfs", "s2_nuernberg_lauf.zip", "stop_times.txt"],
     );
+
+    // A DEM that does not cover the tracks: every line fails at stage dem, and says where.
+    let d = dir.join("dem");
+    std::fs::create_dir_all(&d).unwrap();
+    let region = d.join("lauf-wrong-dem.toml");
+    let text = std::fs::read_to_string(&lauf).unwrap().replace("dem/N49E011.hgt.zip", "dem/N47E009.hgt");
+    std::fs::write(&region, text).unwrap();
+    fails_with(&tracks(&region, &data, &d.join("out")), &d.join("out"), &["stage dem", "do not cover", "N47E009.hgt"]);
+
+    // A region without rail.
+    let d = dir.join("norail");
+    let m = d.join("mirror/osm");
+    std::fs::create_dir_all(&m).unwrap();
+    std::fs::copy(root().join("tests/data/no-rail.osm.pbf"), m.join("no-rail.osm.pbf")).unwrap();
+    let region = d.join("norail.toml");
+    std::fs::write(
+        &region,
+        "name = \"norail\"\nbbox = [7.99, 48.99, 8.01, 49.01]\n[osm]\nsource = { name = \"osm/no-rail.osm.pbf\" }\n\
+         [dem]\nsources = []\n[gtfs]\nsources = []\n",
+    )
+    .unwrap();
+    fails_with(
+        &tracks(&region, &d.join("mirror"), &d.join("out")),
+        &d.join("out"),
+        &["stage osm", "no railway=rail ways", "no-rail.osm.pbf"],
+    );
+
+    // A mirror without the source.
+    let d = dir.join("empty");
+    std::fs::create_dir_all(d.join("mirror")).unwrap();
+    fails_with(
+        &tracks(&lauf, &d.join("mirror"), &d.join("out")),
+        &d.join("out"),
+        &["stage fetch (osm)", "osm/lauf-200115.osm.pbf", "not in the mirror"],
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A GeoTIFF of the west part of an SRTM tile, written with GDAL.
+fn crop_west(tile: &Path, east_lon: f64, to: &Path) {
+    let src = gdal::Dataset::open(tile).unwrap();
+    let gt = src.geo_transform().unwrap();
+    let band = src.rasterband(1).unwrap();
+    let (w, h) = band.size();
+    let cols = (((east_lon - gt[0]) / gt[1]) as usize).min(w);
+    let buf = band.read_as::<i16>((0, 0), (cols, h), (cols, h), None).unwrap();
+    let driver = gdal::DriverManager::get_driver_by_name("GTiff").unwrap();
+    let mut dst = driver.create_with_band_type::<i16, _>(to, cols, h, 1).unwrap();
+    dst.set_geo_transform(&gt).unwrap();
+    dst.set_spatial_ref(&gdal::spatial_ref::SpatialRef::from_epsg(4326).unwrap()).unwrap();
+    let mut b = dst.rasterband(1).unwrap();
+    b.set_no_data_value(Some(-32768.0)).unwrap();
+    let mut buf = buf;
+    b.write((0, 0), (cols, h), &mut buf).unwrap();
+}
+
+#[test]
+fn a_line_that_fails_does_not_lose_the_others() {
+    let Some(data) = sample_data() else { return };
+    let dir = out_dir("tracks-partial");
+    // Elevation only west of 8.70° E: the lines around Heidelberg Hbf are built, those along
+    // the Neckar valley eastwards fail at stage dem.
+    let mirror = dir.join("mirror");
+    std::fs::create_dir_all(mirror.join("dem")).unwrap();
+    crop_west(&data.join("dem/N49E008.hgt"), 8.70, &mirror.join("dem/west.tif"));
+    for f in ["osm/heidelberg.test.pbf", "gtfs/ic_ice_gtfs_germany.zip", "stations/db-stations-full.ndjson"] {
+        std::fs::create_dir_all(mirror.join(f).parent().unwrap()).unwrap();
+        std::os::unix::fs::symlink(data.join(f), mirror.join(f)).unwrap();
+    }
+    let region = dir.join("heidelberg-west.toml");
+    let text = std::fs::read_to_string(root().join("config/regions/heidelberg.toml")).unwrap();
+    let start = text.find("[dem]").unwrap();
+    let end = text.find("[gtfs]").unwrap();
+    let text = format!("{}[dem]\nsources = [{{ name = \"dem/west.tif\" }}]\n\n{}", &text[..start], &text[end..]);
+    std::fs::write(&region, text).unwrap();
+    let out = dir.join("out");
+    let o = tracks(&region, &mirror, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = json(&out.join("report.json"));
+    let failed = report["failed"].as_array().unwrap();
+    let built = report["tracks"].as_array().unwrap();
+    assert!(!failed.is_empty() && !built.is_empty(), "{} failed, {} built", failed.len(), built.len());
+    for f in failed {
+        let f = f.as_str().unwrap();
+        assert!(f.contains("stage dem") && f.contains("do not cover") && f.contains("west.tif"), "{f}");
+    }
+    assert_eq!(xml_files(&out).len(), built.len());
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains(&format!("## Failed lines ({})", failed.len())));
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -9,6 +9,9 @@ use polars::prelude::{Column, DataFrame, ParquetWriter};
 
 use super::tracks::{RegionReport, TrackReport};
 
+/// A track's report row and the routed path (lat, lon) of each of its sections.
+pub type TrackPaths = (TrackReport, Vec<Vec<(f64, f64)>>);
+
 fn parquet(df: &mut DataFrame, path: &Path) -> anyhow::Result<()> {
     let mut bytes = Vec::new();
     ParquetWriter::new(&mut bytes).finish(df).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -90,7 +93,7 @@ fn position(p: (f64, f64)) -> serde_json::Value {
     serde_json::json!([r(p.1), r(p.0)])
 }
 
-fn geojson(paths: &[(TrackReport, Vec<Vec<(f64, f64)>>)]) -> serde_json::Value {
+fn geojson(paths: &[TrackPaths]) -> serde_json::Value {
     let features: Vec<serde_json::Value> = paths
         .iter()
         .flat_map(|(t, legs)| {
@@ -147,7 +150,16 @@ fn markdown(report: &RegionReport) -> String {
         .tracks
         .iter()
         .filter(|t| !t.clipped_stops.is_empty())
-        .map(|t| format!("{} ({}): clipped, left out {}", t.track, t.line, t.clipped_stops.join(", ")))
+        .map(|t| {
+            // Members outside the extract have no name there: counted, not listed.
+            let (outside, named): (Vec<&String>, Vec<&String>) =
+                t.clipped_stops.iter().partition(|s| s.ends_with("(outside the extract)"));
+            let mut parts: Vec<String> = named.iter().map(|s| s.to_string()).collect();
+            if !outside.is_empty() {
+                parts.push(format!("{} OSM stop members outside the extract", outside.len()));
+            }
+            format!("{} ({}): left out {}", t.track, t.line, parts.join(", "))
+        })
         .collect();
     list(&mut md, "Clipped lines", &clipped);
     list(&mut md, "Failed lines", &report.failed);
@@ -159,7 +171,7 @@ fn markdown(report: &RegionReport) -> String {
 
 pub fn write_all(
     report: &RegionReport,
-    paths: &[(TrackReport, Vec<Vec<(f64, f64)>>)],
+    paths: &[TrackPaths],
     out: &Path,
 ) -> anyhow::Result<()> {
     parquet(&mut index_table(report)?, &out.join("index.parquet"))?;

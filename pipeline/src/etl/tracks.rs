@@ -168,10 +168,18 @@ pub fn build_region(
         Some(p) => Some(super::stations::read_db_stations(p).context("stage stations")?),
         None => None,
     };
+    // Keyed by source name (not by cache path), so that the outputs do not depend on where
+    // the cache is.
     let mut sources = BTreeMap::new();
+    let names = std::iter::once(&region.osm.source)
+        .chain(&region.dem_sources())
+        .chain(&region.gtfs.sources)
+        .chain(region.stations.as_ref().map(|s| &s.source))
+        .map(|s| s.name.clone())
+        .collect::<Vec<_>>();
     let all_paths = std::iter::once(&osm_path).chain(&dem_paths).chain(&gtfs_paths).chain(stations_path.as_ref());
-    for p in all_paths {
-        sources.insert(p.display().to_string(), super::fetch::sha256_file(p)?);
+    for (name, p) in names.into_iter().zip(all_paths) {
+        sources.insert(name, super::fetch::sha256_file(p)?);
     }
 
     let rules = RouteRules::default();
@@ -214,7 +222,7 @@ pub fn build_region(
             Ok((track, mut tr, legs)) => {
                 let file = out.join(format!("{}.xml", track.id));
                 ddm::track::write_track(&track, &file).with_context(|| format!("writing {}", file.display()))?;
-                tr.file = file.display().to_string();
+                tr.file = format!("{}.xml", track.id); // relative to the output folder
                 for s in &plan.stops {
                     stations.entry(s.station_id()).or_insert_with(|| s.clone());
                 }
@@ -236,7 +244,23 @@ pub fn build_region(
         );
     }
     super::report::write_all(&report, &paths, out)?;
+    remove_stale_tracks(out, &report)?;
     Ok(report)
+}
+
+/// Tracks of an earlier run into the same folder that this run did not build would disagree
+/// with the index: removed.
+fn remove_stale_tracks(out: &Path, report: &RegionReport) -> anyhow::Result<()> {
+    let current: std::collections::HashSet<&str> = report.tracks.iter().map(|t| t.file.as_str()).collect();
+    for e in std::fs::read_dir(out).with_context(|| format!("listing {}", out.display()))? {
+        let name = e?.file_name().to_string_lossy().into_owned();
+        let ours = (name.starts_with("gtfs-") || name.starts_with("osm-")) && name.ends_with(".xml");
+        if ours && !current.contains(name.as_str()) {
+            std::fs::remove_file(out.join(&name)).with_context(|| format!("removing stale {name}"))?;
+            tracing::info!("removed {name}: not built in this run");
+        }
+    }
+    Ok(())
 }
 
 /// A track, its report row and the routed path of each section (lat, lon).
@@ -363,8 +387,8 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
     let mut t = Tally { grade_min: f64::INFINITY, grade_max: f64::NEG_INFINITY, ..Default::default() };
     let (mut sections, mut stations, mut pairs, mut geo) = (Vec::new(), Vec::<Station>::new(), Vec::new(), Vec::new());
     let mut previous: Option<&Route> = None;
-    for i in a..b {
-        let path = legs[i].as_ref().expect("routed run");
+    for (i, leg) in legs.iter().enumerate().take(b).skip(a) {
+        let path = leg.as_ref().expect("routed run");
         let (from, to) = (&plan.stops[i], &plan.stops[i + 1]);
         let (subs, profile_ends) = section_of(inp, path, &mut t).with_context(|| label(i))?;
         // Reversing in the start station: the path leaves along the track it arrived on.
@@ -550,4 +574,84 @@ fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<
     t.length += path.length_m;
     let ends = (profile.elevation_m[0], *profile.elevation_m.last().expect("a profile has samples"));
     Ok((subs, ends))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use super::super::osm::{RailWay, Stop};
+    use super::*;
+
+    /// Double track west–east, 9 m apart, with a crossover near each end. The middle stop's
+    /// point lies nearer the other track than the one the line runs on.
+    #[test]
+    fn stops_are_placed_on_the_track_that_makes_the_line_shortest() {
+        let mut nodes = HashMap::new();
+        let (mut t1, mut t2) = (vec![], vec![]);
+        for k in 0..=30 {
+            let lon = 8.0 + 0.001 * f64::from(k);
+            nodes.insert(100 + i64::from(k), (49.0, lon));
+            nodes.insert(200 + i64::from(k), (49.00008, lon));
+            t1.push(100 + i64::from(k));
+            t2.push(200 + i64::from(k));
+        }
+        let way = |id: i64, n: Vec<i64>| RailWay { id, kind: "rail".into(), nodes: n, ..Default::default() };
+        let stop = |id: i64, lat: f64, lon: f64| Stop {
+            id,
+            kind: "station".into(),
+            lat_deg: lat,
+            lon_deg: lon,
+            ..Default::default()
+        };
+        let net = RailNetwork {
+            ways: vec![way(1, t1), way(2, t2), way(3, vec![101, 202]), way(4, vec![228, 129])],
+            stops: vec![stop(1, 49.0, 8.005), stop(2, 49.00005, 8.015), stop(3, 49.0, 8.025)],
+            nodes,
+            ..Default::default()
+        };
+        let rules = RouteRules::default();
+        let g = TrackGraph::new(&net, &rules);
+        let points = [(49.0, 8.005), (49.00005, 8.015), (49.0, 8.025)];
+        let cands: Vec<Vec<Candidate>> = points.iter().map(|&p| g.candidates(p, 150.0, 4)).collect();
+        // The middle stop may sit on either track; the nearest node is on track 2.
+        assert_eq!(cands[1].len(), 2);
+        assert_eq!(g.osm_ids[cands[1][0].node], 215);
+        let legs = route_calls(&g, &cands, &rules);
+        let direct = haversine_m(points[0], points[2]);
+        let length: f64 = legs.iter().map(|l| l.as_ref().unwrap().length_m).sum();
+        assert!((length - direct).abs() < 0.001 * direct, "{length} m routed over {direct} m");
+        assert!(legs.iter().all(|l| l.as_ref().unwrap().reversals == 0));
+        assert_eq!(g.osm_ids[*legs[0].as_ref().unwrap().nodes.last().unwrap()], 115, "on track 1");
+        // Placing it on the nearest node instead costs a trip through a crossover and back.
+        let nearest: Vec<Vec<Candidate>> = cands.iter().map(|c| vec![c[0]]).collect();
+        let naive: f64 = route_calls(&g, &nearest, &rules).iter().map(|l| l.as_ref().unwrap().length_m).sum();
+        assert!(naive > 1.5 * direct, "{naive}");
+    }
+
+    #[test]
+    fn a_pair_without_route_is_reported_and_the_search_restarts_after_it() {
+        // Two separate lines: A–B on one, C on the other.
+        let mut nodes = HashMap::new();
+        for k in 0..=10 {
+            nodes.insert(100 + i64::from(k), (49.0, 8.0 + 0.001 * f64::from(k)));
+            nodes.insert(200 + i64::from(k), (49.1, 8.0 + 0.001 * f64::from(k)));
+        }
+        let net = RailNetwork {
+            ways: vec![
+                RailWay { id: 1, kind: "rail".into(), nodes: (100..=110).collect(), ..Default::default() },
+                RailWay { id: 2, kind: "rail".into(), nodes: (200..=210).collect(), ..Default::default() },
+            ],
+            nodes,
+            ..Default::default()
+        };
+        let rules = RouteRules::default();
+        let g = TrackGraph::new(&net, &rules);
+        let points = [(49.0, 8.001), (49.0, 8.009), (49.1, 8.002), (49.1, 8.008)];
+        let cands: Vec<Vec<Candidate>> = points.iter().map(|&p| g.candidates(p, 150.0, 4)).collect();
+        let legs = route_calls(&g, &cands, &rules);
+        assert!(legs[0].is_some() && legs[1].is_none() && legs[2].is_some());
+        let expect = haversine_m(points[2], points[3]);
+        assert!((legs[2].as_ref().unwrap().length_m - expect).abs() < 1e-6 * expect);
+    }
 }
