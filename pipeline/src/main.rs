@@ -54,6 +54,12 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Read the rail network of an OSM PBF extract (the OSM stage alone) and print what it
+    /// holds as JSON: rail ways, stops, train routes, nodes.
+    Osm {
+        /// OSM PBF file.
+        pbf: PathBuf,
+    },
     /// Read and validate track files; print one line per file.
     CheckTrack {
         /// Track XML files.
@@ -70,6 +76,7 @@ fn main() -> ExitCode {
         Command::Optimize(args) => optimize::run_optimize(&args),
         Command::Batch(args) => optimize::run_batch(&args),
         Command::CheckTrack { files } => check_tracks(&files),
+        Command::Osm { pbf } => osm_summary(&pbf),
         Command::Tracks { region, mirror, cache, out } => run_tracks(&region, mirror, cache, &out),
     };
     match result {
@@ -103,6 +110,27 @@ fn run_tracks(
         tracing::info!("skipped: {s}");
     }
     tracing::info!(region = %r.name, tracks = report.tracks.len(), failed = report.failed.len(), skipped = report.skipped.len(), out = %out.display(), "tracks built");
+    Ok(())
+}
+
+fn osm_summary(pbf: &std::path::Path) -> anyhow::Result<()> {
+    let start = std::time::Instant::now();
+    let net = etl::osm::read_network(pbf, &etl::osm::OsmFilter::default())?;
+    let seconds = start.elapsed().as_secs_f64();
+    let size = std::fs::metadata(pbf)?.len();
+    let summary = serde_json::json!({
+        "file": pbf.display().to_string(),
+        "size_bytes": size,
+        "rail_ways_seen": net.rail_ways_seen,
+        "rail_ways": net.ways.len(),
+        "stops": net.stops.len(),
+        "train_routes": net.routes.len(),
+        "rail_nodes": net.nodes.len(),
+        "rail_nodes_outside_extract": net.missing_nodes,
+        "seconds": seconds,
+        "mb_per_s": size as f64 / 1e6 / seconds,
+    });
+    println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
 }
 

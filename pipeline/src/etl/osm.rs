@@ -216,10 +216,18 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
                         });
                     }
                 };
+                // Tags are copied into a map only for the elements that can matter: most nodes
+                // carry no `railway` / `public_transport` key, most ways are not railways.
+                let stop_key = |k: &str| k == "railway" || k == "public_transport";
                 match element {
-                    Element::Node(n) => stop(n.id(), n.lat(), n.lon(), tag_map(n.tags())),
-                    Element::DenseNode(n) => stop(n.id(), n.lat(), n.lon(), tag_map(n.tags())),
-                    Element::Way(w) => {
+                    Element::Node(n) if n.tags().any(|(k, _)| stop_key(k)) => {
+                        stop(n.id(), n.lat(), n.lon(), tag_map(n.tags()))
+                    }
+                    Element::DenseNode(n) if n.tags().any(|(k, _)| stop_key(k)) => {
+                        stop(n.id(), n.lat(), n.lon(), tag_map(n.tags()))
+                    }
+                    Element::Node(_) | Element::DenseNode(_) => {}
+                    Element::Way(w) if w.tags().any(|(k, v)| k == "railway" && kinds.contains(v)) => {
                         let tags = tag_map(w.tags());
                         if let Some(kind) = tags.get("railway").filter(|k| kinds.contains(k.as_str())) {
                             out.rail_ways_seen += 1;
@@ -230,7 +238,8 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
                             }
                         }
                     }
-                    Element::Relation(r) => {
+                    Element::Way(_) => {}
+                    Element::Relation(r) if r.tags().any(|(k, v)| k == "route" && v == "train") => {
                         let tags = tag_map(r.tags());
                         if tags.get("type").map(String::as_str) == Some("route")
                             && tags.get("route").map(String::as_str) == Some("train")
@@ -256,6 +265,7 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
                             out.routes.push(route);
                         }
                     }
+                    Element::Relation(_) => {}
                 }
                 out
             },
