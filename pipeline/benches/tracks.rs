@@ -33,9 +33,8 @@ fn bench(c: &mut Criterion) {
         println!("skipped: sample data {} is absent (set TORPA_SAMPLE_DATA)", data.display());
         return;
     }
-    let pbf = std::env::var_os("TORPA_BENCH_PBF")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| data.join("osm/heidelberg.test.pbf"));
+    let pbf =
+        std::env::var_os("TORPA_BENCH_PBF").map(PathBuf::from).unwrap_or_else(|| data.join("osm/heidelberg.test.pbf"));
     let name = pbf.file_name().unwrap().to_string_lossy().into_owned();
     let mut group = c.benchmark_group("tracks");
     group.sample_size(10);

@@ -365,3 +365,27 @@ fn a_line_that_fails_does_not_lose_the_others() {
     assert!(md.contains(&format!("## Failed lines ({})", failed.len())));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_missing_tile_of_a_tile_pattern_is_skipped_with_a_warning() {
+    let Some(data) = sample_data() else { return };
+    let dir = out_dir("tracks-tiles");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Tiles N49E010 (absent from the mirror: as over the sea, where Copernicus has none) and
+    // N49E011 (Lauf).
+    let text = std::fs::read_to_string(root().join("config/regions/lauf.toml")).unwrap();
+    let start = text.find("[dem]").unwrap();
+    let end = text.find("[gtfs]").unwrap();
+    let tiles = "[dem]\ntiles = { lat = [49, 49], lon = [10, 11], url = \"https://example.invalid/{NS}{lat:02}{EW}{lon:03}.hgt.zip\" }\n\n";
+    let region = dir.join("lauf-tiles.toml");
+    std::fs::write(&region, format!("{}{tiles}{}", &text[..start], &text[end..])).unwrap();
+    let out = dir.join("out");
+    let o = tracks(&region, &data, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = json(&out.join("report.json"));
+    let warnings: Vec<&str> = report["warnings"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+    assert!(warnings.iter().any(|w| w.contains("dem/N49E010.hgt.zip") && w.contains("skipped")), "{warnings:?}");
+    assert!(report["sources"].as_object().unwrap().contains_key("dem/N49E011.hgt.zip"));
+    assert!(!report["tracks"].as_array().unwrap().is_empty());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -44,6 +44,19 @@ struct Manifest {
     files: BTreeMap<String, Entry>,
 }
 
+/// The source does not exist: HTTP 404, or not in the mirror. Callers may treat it as "no such
+/// tile" (elevation tiles over the sea do not exist).
+#[derive(Debug)]
+pub struct NotFound(pub String);
+
+impl std::fmt::Display for NotFound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for NotFound {}
+
 /// How a fetch ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
@@ -99,7 +112,13 @@ impl Fetcher {
         if let Some(mirror) = &self.mirror {
             let path = mirror.join(&source.name);
             if !path.is_file() {
-                bail!("{}: not in the mirror {} (offline: expected {})", source.name, mirror.display(), path.display());
+                return Err(NotFound(format!(
+                    "{}: not in the mirror {} (offline: expected {})",
+                    source.name,
+                    mirror.display(),
+                    path.display()
+                ))
+                .into());
             }
             if let Some(expected) = &source.sha256 {
                 let got = sha256_file(&path)?;
@@ -151,6 +170,9 @@ impl Fetcher {
         }
         if status.is_server_error() {
             return Err(Transient(format!("server error {status}")).into());
+        }
+        if status == reqwest::StatusCode::NOT_FOUND {
+            return Err(NotFound(format!("HTTP {status} for {} (expected 200 or 206)", source.url)).into());
         }
         if !status.is_success() {
             bail!("HTTP {status} for {} (expected 200 or 206)", source.url);
@@ -381,6 +403,7 @@ mod tests {
         let (s, d) = (serve(), tmp("404"));
         let e = fetcher(&d).fetch(&src(&s, "/missing.bin", None)).unwrap_err();
         assert!(format!("{e:#}").contains("404"), "{e:#}");
+        assert!(e.downcast_ref::<NotFound>().is_some(), "a 404 is a NotFound (a missing tile may be skipped)");
         assert_eq!(s.hits.lock().unwrap()["/missing.bin"], 1, "no retries for a 404");
         assert!(!d.join("cache/x/missing.bin").exists());
     }

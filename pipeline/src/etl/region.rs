@@ -15,6 +15,9 @@ pub struct SourceSpec {
     pub name: String,
     pub url: Option<String>,
     pub sha256: Option<String>,
+    /// One tile of a tile pattern: it may not exist (no tiles over the sea).
+    #[serde(skip)]
+    pub tile: bool,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -98,7 +101,7 @@ impl Region {
                         .replace("{lat:02}", &format!("{:02}", lat.abs()))
                         .replace("{lon:03}", &format!("{:03}", lon.abs()));
                     let name = format!("dem/{}", url.rsplit('/').next().unwrap_or("tile.tif"));
-                    out.push(SourceSpec { name, url: Some(url), sha256: None });
+                    out.push(SourceSpec { name, url: Some(url), sha256: None, tile: true });
                 }
             }
         }
@@ -113,4 +116,62 @@ pub fn fetch(f: &Fetcher, s: &SourceSpec) -> anyhow::Result<PathBuf> {
         bail!("{}: no URL and no mirror: give --mirror DIR (or TORPA_MIRROR)", s.name);
     }
     Ok(f.fetch(&source)?.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(name: &str) -> Region {
+        Region::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/regions").join(name)).unwrap()
+    }
+
+    #[test]
+    fn every_region_config_loads_and_the_real_ones_name_a_url_for_every_source() {
+        for name in ["heidelberg.toml", "lauf.toml", "bavaria.toml", "germany.toml"] {
+            let r = config(name);
+            assert!(r.stations.is_some(), "{name}: no station list");
+            let all: Vec<SourceSpec> = std::iter::once(r.osm.source.clone())
+                .chain(r.dem_sources())
+                .chain(r.gtfs.sources.clone())
+                .chain(r.stations.iter().map(|s| s.source.clone()))
+                .collect();
+            let real = matches!(name, "bavaria.toml" | "germany.toml");
+            for s in &all {
+                // Sample regions read a mirror; the real ones work unchanged with internet.
+                assert_eq!(s.url.as_deref().is_some_and(|u| u.starts_with("https://")), real, "{name}: {}", s.name);
+            }
+        }
+        // Bavaria's elevation: the Copernicus GLO-30 tiles 47–50 N × 8–13 E.
+        let tiles = config("bavaria.toml").dem_sources();
+        assert_eq!(tiles.len(), 4 * 6);
+        let t = tiles.iter().find(|t| t.name == "dem/Copernicus_DSM_COG_10_N47_00_E008_00_DEM.tif").unwrap();
+        assert!(t.tile);
+        assert_eq!(
+            t.url.as_deref(),
+            Some(
+                "https://copernicus-dem-30m.s3.amazonaws.com/Copernicus_DSM_COG_10_N47_00_E008_00_DEM/Copernicus_DSM_COG_10_N47_00_E008_00_DEM.tif"
+            )
+        );
+        let r = config("lauf.toml");
+        assert!(
+            r.contains(49.501127, 11.277998) && !r.contains(49.445615, 11.082992),
+            "Lauf West in, Nürnberg Hbf out"
+        );
+    }
+
+    #[test]
+    fn a_bad_area_is_refused_naming_the_file() {
+        let dir = std::env::temp_dir().join(format!("torpa-region-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("upside-down.toml");
+        std::fs::write(
+            &p,
+            "name = \"x\"\nbbox = [11.3, 49.5, 11.2, 49.4]\n[osm]\nsource = { name = \"a.pbf\" }\n[dem]\n[gtfs]\n",
+        )
+        .unwrap();
+        let e = format!("{:#}", Region::load(&p).unwrap_err());
+        assert!(e.contains("upside-down.toml") && e.contains("[west, south, east, north]"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }

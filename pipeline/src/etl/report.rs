@@ -169,11 +169,7 @@ fn markdown(report: &RegionReport) -> String {
     md
 }
 
-pub fn write_all(
-    report: &RegionReport,
-    paths: &[TrackPaths],
-    out: &Path,
-) -> anyhow::Result<()> {
+pub fn write_all(report: &RegionReport, paths: &[TrackPaths], out: &Path) -> anyhow::Result<()> {
     parquet(&mut index_table(report)?, &out.join("index.parquet"))?;
     parquet(&mut stations_table(report)?, &out.join("stations.parquet"))?;
     ddm::atomic::write(&out.join("paths.geojson"), serde_json::to_string(&geojson(paths))?.as_bytes())?;

@@ -129,12 +129,21 @@ pub fn build_region(
 ) -> anyhow::Result<RegionReport> {
     let fetcher = Fetcher::new(cache, mirror, std::time::Duration::from_secs(60))?;
     let osm_path = fetch(&fetcher, &region.osm.source).context("stage fetch (osm)")?;
-    let dem_paths: Vec<PathBuf> = region
-        .dem_sources()
-        .iter()
-        .map(|s| fetch(&fetcher, s))
-        .collect::<anyhow::Result<_>>()
-        .context("stage fetch (dem)")?;
+    let mut warnings = Vec::new();
+    let (mut dem_paths, mut dem_names) = (Vec::new(), Vec::new());
+    for s in region.dem_sources() {
+        match fetch(&fetcher, &s) {
+            Ok(p) => {
+                dem_paths.push(p);
+                dem_names.push(s.name.clone());
+            }
+            // A tile of a pattern that does not exist: the sea, or beyond the data set.
+            Err(e) if s.tile && e.downcast_ref::<super::fetch::NotFound>().is_some() => {
+                warnings.push(format!("elevation tile {} does not exist (sea?): skipped", s.name));
+            }
+            Err(e) => return Err(e.context("stage fetch (dem)")),
+        }
+    }
     let gtfs_paths: Vec<PathBuf> = region
         .gtfs
         .sources
@@ -157,7 +166,6 @@ pub fn build_region(
         );
     }
     let dem = Dem::open(&dem_paths).context("stage dem")?;
-    let mut warnings = Vec::new();
     let mut feeds = Vec::new();
     for p in &gtfs_paths {
         let feed = super::gtfs::read_rail(p).with_context(|| format!("stage gtfs: {}", p.display()))?;
@@ -171,11 +179,10 @@ pub fn build_region(
     // Keyed by source name (not by cache path), so that the outputs do not depend on where
     // the cache is.
     let mut sources = BTreeMap::new();
-    let names = std::iter::once(&region.osm.source)
-        .chain(&region.dem_sources())
-        .chain(&region.gtfs.sources)
-        .chain(region.stations.as_ref().map(|s| &s.source))
-        .map(|s| s.name.clone())
+    let names = std::iter::once(region.osm.source.name.clone())
+        .chain(dem_names)
+        .chain(region.gtfs.sources.iter().map(|s| s.name.clone()))
+        .chain(region.stations.as_ref().map(|s| s.source.name.clone()))
         .collect::<Vec<_>>();
     let all_paths = std::iter::once(&osm_path).chain(&dem_paths).chain(&gtfs_paths).chain(stations_path.as_ref());
     for (name, p) in names.into_iter().zip(all_paths) {
