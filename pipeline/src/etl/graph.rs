@@ -65,6 +65,40 @@ fn cell_of(p: (f64, f64)) -> (i32, i32) {
     ((p.0 / CELL_DEG).floor() as i32, (p.1 / CELL_DEG).floor() as i32)
 }
 
+/// Dijkstra labels over the directed edges, kept per thread between searches.
+#[derive(Default)]
+struct Scratch {
+    dist: Vec<f64>,
+    prev: Vec<Option<usize>>,
+    touched: Vec<usize>,
+}
+
+impl Scratch {
+    fn prepare(&mut self, n: usize) {
+        if self.dist.len() != n {
+            self.dist = vec![f64::INFINITY; n];
+            self.prev = vec![None; n];
+            self.touched.clear();
+        }
+    }
+
+    fn set(&mut self, id: usize, d: f64, p: Option<usize>) {
+        if self.dist[id].is_infinite() {
+            self.touched.push(id);
+        }
+        self.dist[id] = d;
+        self.prev[id] = p;
+    }
+
+    fn reset(&mut self) {
+        for &i in &self.touched {
+            self.dist[i] = f64::INFINITY;
+            self.prev[i] = None;
+        }
+        self.touched.clear();
+    }
+}
+
 /// A node a stop may be placed on, with its distance from the stop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
@@ -256,13 +290,42 @@ impl TrackGraph {
     /// one-pair form of [`TrackGraph::route_many`]).
     #[cfg(test)]
     pub fn route(&self, from: usize, to: usize, rules: &RouteRules) -> Option<Route> {
-        self.route_many(from, &[to], rules).pop().flatten()
+        self.route_many(from, &[to], rules, f64::INFINITY).pop().flatten()
     }
 
     /// Cheapest routes from `from` to each of `targets` (one search for all): Dijkstra over
     /// directed edges — a state is the piece of track the train arrived on — with a reversal
-    /// costing [`RouteRules::reversal_cost_m`] on top of its length.
-    pub fn route_many(&self, from: usize, targets: &[usize], rules: &RouteRules) -> Vec<Option<Route>> {
+    /// costing [`RouteRules::reversal_cost_m`] on top of its length. The search gives up beyond
+    /// `max_cost_m` (a target not reached by then is `None`), so an unroutable pair does not
+    /// search a whole country. Its labels live in a per-thread scratch space reset by the
+    /// states touched, not by the size of the graph.
+    pub fn route_many(
+        &self,
+        from: usize,
+        targets: &[usize],
+        rules: &RouteRules,
+        max_cost_m: f64,
+    ) -> Vec<Option<Route>> {
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+        }
+        SCRATCH.with(|s| {
+            let mut s = s.borrow_mut();
+            s.prepare(self.directed.len());
+            let found = self.search(from, targets, rules, max_cost_m, &mut s);
+            s.reset();
+            found
+        })
+    }
+
+    fn search(
+        &self,
+        from: usize,
+        targets: &[usize],
+        rules: &RouteRules,
+        max_cost_m: f64,
+        s: &mut Scratch,
+    ) -> Vec<Option<Route>> {
         #[derive(PartialEq)]
         struct Item(f64, usize);
         impl Eq for Item {}
@@ -282,24 +345,25 @@ impl TrackGraph {
             .collect();
         let mut left = found.iter().filter(|f| f.is_none()).count();
         let (edges, out_ids) = (&self.directed, &self.directed_out);
-        let mut dist = vec![f64::INFINITY; edges.len()];
-        let mut prev: Vec<Option<usize>> = vec![None; edges.len()];
         let mut heap = BinaryHeap::new();
         if left > 0 {
             for &id in &out_ids[from] {
-                dist[id] = edges[id].1.length_m;
-                heap.push(Item(dist[id], id));
+                s.set(id, edges[id].1.length_m, None);
+                heap.push(Item(edges[id].1.length_m, id));
             }
         }
         while let Some(Item(d, id)) = heap.pop() {
-            if d > dist[id] {
+            if d > s.dist[id] {
                 continue;
+            }
+            if d > max_cost_m {
+                break;
             }
             let (tail, e) = edges[id];
             for (k, &t) in targets.iter().enumerate() {
                 if t == e.to && found[k].is_none() {
                     let mut chain = vec![id];
-                    while let Some(p) = prev[*chain.last().expect("non-empty")] {
+                    while let Some(p) = s.prev[*chain.last().expect("non-empty")] {
                         chain.push(p);
                     }
                     chain.reverse();
@@ -326,9 +390,8 @@ impl TrackGraph {
                 }
                 let reversal = if f.to == tail { rules.reversal_cost_m } else { 0.0 };
                 let nd = d + f.length_m + reversal;
-                if nd < dist[next] {
-                    dist[next] = nd;
-                    prev[next] = Some(id);
+                if nd < s.dist[next] {
+                    s.set(next, nd, Some(id));
                     heap.push(Item(nd, next));
                 }
             }
@@ -384,6 +447,10 @@ mod tests {
             + haversine_m((49.0, 8.01), (49.0003, 8.0125))
             + haversine_m((49.0003, 8.0125), (49.002, 8.03));
         assert!((r.length_m - straight).abs() < 1e-6);
+        // A search bounded below the route's cost gives up; above it, finds the same route,
+        // also on a second search from the same thread (the scratch labels were reset).
+        assert!(g.route_many(n1, &[n5], &rules, 0.9 * straight,).pop().flatten().is_none());
+        assert_eq!(g.route_many(n1, &[n5], &rules, 1.1 * straight).pop().flatten(), Some(r.clone()));
         // West end to the spur: the ~160° turn at node 2 is not allowed; the train goes on to the
         // end of the track at 3, reverses there, and takes the spur coming back.
         let to_spur = g.route(n1, n6, &rules).expect("with a reversal");

@@ -290,12 +290,15 @@ fn route_calls(graph: &TrackGraph, cands: &[Vec<Candidate>], rules: &RouteRules)
     let mut layers: Vec<Vec<Choice>> = vec![fresh(&cands[0])];
     for i in 1..cands.len() {
         let targets: Vec<usize> = cands[i].iter().map(|c| c.node).collect();
+        // No line runs more than thrice the straight distance (+ 10 km) between two stops [E].
+        let direct = haversine_m(graph.coords[cands[i - 1][0].node], graph.coords[cands[i][0].node]);
+        let max_cost = 3.0 * direct + 10_000.0;
         let mut layer: Vec<Choice> = cands[i].iter().map(|_| Choice { cost: f64::INFINITY, back: None }).collect();
         for (k, prev) in layers[i - 1].iter().enumerate() {
             if !prev.cost.is_finite() {
                 continue;
             }
-            for (j, r) in graph.route_many(cands[i - 1][k].node, &targets, rules).into_iter().enumerate() {
+            for (j, r) in graph.route_many(cands[i - 1][k].node, &targets, rules, max_cost).into_iter().enumerate() {
                 let Some(r) = r else { continue };
                 let c = prev.cost
                     + r.length_m
@@ -367,6 +370,9 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
         .iter()
         .map(|s| inp.graph.candidates((s.lat_deg, s.lon_deg), STOP_TRACK_RADIUS_M, CANDIDATES_PER_STOP))
         .collect();
+    if let Some(i) = cands.iter().position(Vec::is_empty) {
+        bail!("stage route: stop {} has no track within {STOP_TRACK_RADIUS_M} m", plan.stops[i].name);
+    }
     let legs = route_calls(inp.graph, &cands, &inp.rules);
     // The longest run of routed pairs becomes the track; the rest is reported.
     let routed: Vec<bool> = legs.iter().map(Option::is_some).collect();
