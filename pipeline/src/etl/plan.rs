@@ -216,10 +216,11 @@ fn longest_run(covered: &[bool]) -> Option<(usize, usize)> {
     best
 }
 
-/// Plans from the GTFS patterns that call at two or more covered stations in a row.
-pub fn from_gtfs(feed_name: &str, feed: &GtfsRail, region: &Region, m: &Matcher) -> Vec<LinePlan> {
+/// Plans from the GTFS patterns that call at two or more covered stations in a row, and the
+/// patterns with two stations in the area that do not (why, for the report).
+pub fn from_gtfs(feed_name: &str, feed: &GtfsRail, region: &Region, m: &Matcher) -> (Vec<LinePlan>, Vec<String>) {
     let routes: HashMap<&str, &super::gtfs::RailRoute> = feed.routes.iter().map(|r| (r.id.as_str(), r)).collect();
-    let mut out = Vec::new();
+    let (mut out, mut skipped) = (Vec::new(), Vec::new());
     let mut per_route: HashMap<String, usize> = HashMap::new();
     for p in &feed.patterns {
         // Cheap test first: a pattern with no two stations in the area is skipped silently.
@@ -231,9 +232,25 @@ pub fn from_gtfs(feed_name: &str, feed: &GtfsRail, region: &Region, m: &Matcher)
         if inside.iter().filter(|&&b| b).count() < 2 {
             continue;
         }
-        out.extend(plan_pattern(feed_name, feed, p, &inside, &routes, &mut per_route, m));
+        match plan_pattern(feed_name, feed, p, &inside, &routes, &mut per_route, m) {
+            Some(plan) => out.push(plan),
+            None => {
+                let name = |s: &String| feed.stops.get(s).map_or(s.clone(), |g| g.name.clone());
+                let inside_names: Vec<String> =
+                    p.stations.iter().zip(&inside).filter(|(_, i)| **i).map(|(s, _)| name(s)).collect();
+                let line = routes.get(p.route_id.as_str()).map_or(String::new(), |r| format!(" ({})", r.short_name));
+                let why = format!(
+                    "{feed_name} route {}{line}: no two consecutive calls on the extract's track (in the area: {})",
+                    p.route_id,
+                    inside_names.join(", ")
+                );
+                if !skipped.contains(&why) {
+                    skipped.push(why);
+                }
+            }
+        }
     }
-    out
+    (out, skipped)
 }
 
 fn plan_pattern(
@@ -352,7 +369,8 @@ pub fn plan_region(
     };
     for (name, feed) in feeds {
         // Patterns with more trips first, so that the main pattern keeps the plain name.
-        let mut from_feed = from_gtfs(name, feed, region, m);
+        let (mut from_feed, not_covered) = from_gtfs(name, feed, region, m);
+        skipped.extend(not_covered);
         from_feed.sort_by_key(|p| match p.source {
             PlanSource::Gtfs { trips, .. } => std::cmp::Reverse(trips),
             PlanSource::Osm { .. } => std::cmp::Reverse(0),

@@ -34,6 +34,24 @@ pub struct TileSpec {
 #[serde(deny_unknown_fields)]
 pub struct OsmSpec {
     pub source: SourceSpec,
+    /// `railway=*` values taken as track (default: rail; add light_rail or narrow_gauge).
+    pub kinds: Option<Vec<String>>,
+    /// `service=*` values left out (default: yard, spur).
+    pub excluded_service: Option<Vec<String>>,
+    /// `usage=*` values left out (default: military, tourism, test).
+    pub excluded_usage: Option<Vec<String>>,
+}
+
+impl OsmSpec {
+    /// The OSM stage's filter: the defaults, with what the region sets.
+    pub fn filter(&self) -> super::osm::OsmFilter {
+        let d = super::osm::OsmFilter::default();
+        super::osm::OsmFilter {
+            kinds: self.kinds.clone().unwrap_or(d.kinds),
+            excluded_service: self.excluded_service.clone().unwrap_or(d.excluded_service),
+            excluded_usage: self.excluded_usage.clone().unwrap_or(d.excluded_usage),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -153,7 +171,11 @@ mod tests {
                 "https://copernicus-dem-30m.s3.amazonaws.com/Copernicus_DSM_COG_10_N47_00_E008_00_DEM/Copernicus_DSM_COG_10_N47_00_E008_00_DEM.tif"
             )
         );
-        let r = config("lauf.toml");
+        let mut r = config("lauf.toml");
+        assert_eq!(r.osm.filter().kinds, ["rail"]);
+        r.osm.kinds = Some(vec!["rail".into(), "narrow_gauge".into()]);
+        assert_eq!(r.osm.filter().kinds, ["rail", "narrow_gauge"]);
+        assert_eq!(r.osm.filter().excluded_service, ["yard", "spur"]);
         assert!(
             r.contains(49.501127, 11.277998) && !r.contains(49.445615, 11.082992),
             "Lauf West in, Nürnberg Hbf out"

@@ -18,7 +18,7 @@ use serde::Serialize;
 use super::dem::{Dem, ProfileRules};
 use super::fetch::Fetcher;
 use super::graph::{Candidate, Route, RouteRules, TrackGraph, haversine_m};
-use super::osm::{OsmFilter, RailNetwork, read_network};
+use super::osm::{RailNetwork, read_network};
 use super::plan::{LinePlan, Matcher, PlanSource, PlannedStop, STOP_TRACK_RADIUS_M, plan_region};
 use super::region::{Region, fetch};
 use super::section::{PathPoint, SectionRules, subsections};
@@ -56,6 +56,8 @@ pub struct TrackReport {
     /// Share of length whose speed limit came from OSM (the rest: the default).
     pub speed_from_osm_share: f64,
     pub default_speed_kmh: f64,
+    /// What was taken where OSM is silent, and on what ground.
+    pub defaults: String,
     /// Share of length whose electrification came from an OSM `electrified` tag (the rest:
     /// taken as not electrified).
     pub supply_from_osm_share: f64,
@@ -99,6 +101,10 @@ pub struct RegionReport {
 
 /// Default speed where OSM has no maxspeed [E]: a typical regional line; counted in the report.
 pub const DEFAULT_SPEED_KMH: f64 = 100.0;
+/// The defaults, as the report states them.
+const DEFAULTS_TEXT: &str = "speed: 100 km/h where a way has no maxspeed (estimate: a typical German regional line); \
+    supply: none where a way has no electrified tag (estimate: untagged lines are mostly not electrified); \
+    dwell: 30 s where there is no timetable (estimate)";
 /// Dwell where the timetable has none (OSM relations), s [E].
 const DEFAULT_DWELL_S: f64 = 30.0;
 /// Margin on the minimum running time where no timetable is known [E: a typical running-time
@@ -156,11 +162,13 @@ pub fn build_region(
         None => None,
     };
 
-    let net = read_network(&osm_path, &OsmFilter::default()).context("stage osm")?;
+    let filter = region.osm.filter();
+    let net = read_network(&osm_path, &filter).context("stage osm")?;
     if net.ways.is_empty() {
         bail!(
-            "stage osm: {} holds no rail ways (railway=rail after the usage/service filters; {} seen before them): region {} has no rail to build tracks on",
+            "stage osm: {} holds no rail ways (railway={} after the usage/service filters; {} seen before them): region {} has no rail to build tracks on",
             osm_path.display(),
+            filter.kinds.join("/"),
             net.rail_ways_seen,
             region.name
         );
@@ -490,6 +498,7 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
         electrified_share: t.electrified / length,
         speed_from_osm_share: t.speed_from_osm / length,
         default_speed_kmh: DEFAULT_SPEED_KMH,
+        defaults: DEFAULTS_TEXT.into(),
         supply_from_osm_share: t.supply_from_osm / length,
         timetable: if plan.running_s.iter().all(Option::is_some) {
             "gtfs".into()
