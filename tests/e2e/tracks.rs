@@ -141,6 +141,18 @@ fn lauf_merges_the_s2_timetable_and_the_osm_lines() {
     let len = track.length_m();
     assert!((950.0..1150.0).contains(&len), "{len}");
     assert!(track.sections[0].subsections.iter().all(|s| s.voltage_v == Some(15000.0)));
+    // Each station's matches, with scores: GTFS stop ↔ OSM node ↔ DB list.
+    let st = read_parquet(&out.join("stations.parquet"));
+    let row = (0..st.height())
+        .find(|&i| st.column("station_id").unwrap().str().unwrap().get(i) == Some("NLLW"))
+        .expect("Lauf West in stations.parquet");
+    let text = |c: &str| st.column(c).unwrap().str().unwrap().get(row).map(str::to_string);
+    let num = |c: &str| st.column(c).unwrap().f64().unwrap().get(row).unwrap();
+    assert_eq!(text("gtfs_id").as_deref(), Some("de:09574:7040"));
+    assert_eq!(text("eva").as_deref(), Some("8003587"));
+    assert!(st.column("osm_id").unwrap().i64().unwrap().get(row).is_some());
+    assert!(num("osm_score") > 0.9 && num("db_score") > 0.9, "{} {}", num("osm_score"), num("db_score"));
+    assert!(num("db_distance_m") < 100.0);
     // The reference train keeps the timetable on this path.
     assert!(s2["timetable_ratio_max"].as_f64().unwrap() < 1.0);
     // The OSM relations give the lines the feed does not have, with min-time track times.
