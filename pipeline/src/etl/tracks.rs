@@ -204,7 +204,21 @@ pub fn build_region(
     // The reference train for minimum running times, read once.
     let vt612 = ddm::Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
     let inputs = Inputs { net: &net, graph: &graph, dem: &dem, rules, vt612: &vt612 };
-    let built: Vec<anyhow::Result<Built>> = plans.par_iter().map(|p| build_plan(&inputs, p)).collect();
+    // A progress bar on a terminal (indicatif draws nothing when stderr is not one, as in CI).
+    let bar = indicatif::ProgressBar::new(plans.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} lines, {elapsed} (eta {eta})")
+            .expect("valid template"),
+    );
+    let built: Vec<anyhow::Result<Built>> = plans
+        .par_iter()
+        .map(|p| {
+            let r = build_plan(&inputs, p);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
 
     let mut report = RegionReport {
         region: region.name.clone(),
