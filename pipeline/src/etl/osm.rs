@@ -274,28 +274,26 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
         )
         .with_context(|| format!("osm: decoding {} (is it a complete, uncompressed-or-zlib PBF?)", path.display()))?;
     let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
-    let nodes = open()?
+    // Collected as a list (cheap to concatenate across threads), then indexed once at its size.
+    let found = open()?
         .par_map_reduce(
-            |element| {
-                let mut m = HashMap::new();
-                match element {
-                    Element::Node(n) if wanted.contains(&n.id()) => {
-                        m.insert(n.id(), (n.lat(), n.lon()));
-                    }
-                    Element::DenseNode(n) if wanted.contains(&n.id()) => {
-                        m.insert(n.id(), (n.lat(), n.lon()));
-                    }
-                    _ => {}
-                }
-                m
+            |element| match element {
+                Element::Node(n) if wanted.contains(&n.id()) => vec![(n.id(), (n.lat(), n.lon()))],
+                Element::DenseNode(n) if wanted.contains(&n.id()) => vec![(n.id(), (n.lat(), n.lon()))],
+                _ => Vec::new(),
             },
-            HashMap::new,
-            |mut a, b| {
+            Vec::new,
+            |mut a, mut b| {
+                if a.len() < b.len() {
+                    std::mem::swap(&mut a, &mut b);
+                }
                 a.extend(b);
                 a
             },
         )
         .with_context(|| format!("osm: decoding nodes of {}", path.display()))?;
+    let mut nodes = HashMap::with_capacity(found.len());
+    nodes.extend(found);
     // Deterministic order whatever the decoding threads did.
     let missing_nodes = wanted.iter().filter(|n| !nodes.contains_key(n)).count();
     let mut net = RailNetwork {
