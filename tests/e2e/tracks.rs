@@ -299,7 +299,7 @@ fn broken_sources_fail_naming_the_source_and_the_stage() {
     let d = dir.join("norail");
     let m = d.join("mirror/osm");
     std::fs::create_dir_all(&m).unwrap();
-    std::fs::copy(root().join("tests/data/no-rail.osm.pbf"), m.join("no-rail.osm.pbf")).unwrap();
+    std::fs::copy(root().join("tests/fixtures/synthetic/no-rail.osm.pbf"), m.join("no-rail.osm.pbf")).unwrap();
     let region = d.join("norail.toml");
     std::fs::write(
         &region,
