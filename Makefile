@@ -37,12 +37,18 @@ demo: deps
 test: deps
 	$(CARGO) test --workspace --all-targets
 
+# Sample regions run the debug build (seconds to start); real regions the release build (a
+# state's extract is hundreds of MB: the OSM stage runs ~10× faster optimised).
 tracks: deps
-	$(CARGO) run -p torpa -- tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
+	$(CARGO) run $(if $(filter $(REGION),$(SAMPLE_REGIONS)),,--release) -p torpa -- \
+	  tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
 	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-../shared/data})
 
+# Every benchmark (BENCHMARKS.md): the driving model, one optimisation, track generation.
+# TORPA_BENCH_PBF=FILE measures the OSM stage on a large input (pipeline/benches/osm_large_input.py).
 bench: deps
 	$(CARGO) bench -p ddm
+	$(CARGO) bench -p torpa
 
 fmt:
 	$(CARGO) fmt --all
