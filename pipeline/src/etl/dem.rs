@@ -384,4 +384,27 @@ mod tests {
         let fr = lower_envelope(&running_median(&zr, 4), rise);
         assert!(f.iter().zip(fr.iter().rev()).all(|(a, b)| a == b));
     }
+
+    /// A Cloud Optimized GeoTIFF (tiled, with overviews: what Copernicus GLO-30 serves) reads
+    /// through the same mosaic and gives the values of the tile it was made from.
+    #[test]
+    fn a_cloud_optimized_geotiff_reads_like_its_source() {
+        let Some(zipped) = sample("dem/N49E011.hgt.zip") else { return };
+        let src = gdal::Dataset::open(gdal_path(&zipped)).unwrap();
+        let dir = std::env::temp_dir().join(format!("torpa-cog-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cog = dir.join("N49E011.tif");
+        let driver = gdal::DriverManager::get_driver_by_name("COG").expect("GDAL ≥ 3.1 has the COG driver");
+        let opts: gdal::cpl::CslStringList = ["COMPRESS=DEFLATE", "BLOCKSIZE=256"].into_iter().collect();
+        src.create_copy(&driver, &cog, &opts).unwrap();
+        let layout = gdal::Metadata::metadata_item(&gdal::Dataset::open(&cog).unwrap(), "LAYOUT", "IMAGE_STRUCTURE");
+        assert_eq!(layout.as_deref(), Some("COG"));
+        let (a, b) = (Dem::open(&[zipped]).unwrap(), Dem::open(&[cog]).unwrap());
+        // Lauf West, Lauf (links Pegnitz), and a point on a slope.
+        for (lat, lon) in [(49.501127, 11.277998), (49.507130, 11.285283), (49.5333, 11.4111)] {
+            let (za, zb) = (a.sample(lat, lon).unwrap(), b.sample(lat, lon).unwrap());
+            assert!((za - zb).abs() < 1e-6, "{za} vs {zb}");
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }
