@@ -324,6 +324,13 @@ fn broken_sources_fail_naming_the_source_and_the_stage() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A sample region's config with another `[dem]` table, written to `to`.
+fn region_with_dem(region: &str, dem: &str, to: &Path) {
+    let text = std::fs::read_to_string(root().join(format!("config/regions/{region}.toml"))).unwrap();
+    let (start, end) = (text.find("[dem]").unwrap(), text.find("[gtfs]").unwrap());
+    std::fs::write(to, format!("{}[dem]\n{dem}\n\n{}", &text[..start], &text[end..])).unwrap();
+}
+
 /// A GeoTIFF of the west part of an SRTM tile, written with GDAL.
 fn crop_west(tile: &Path, east_lon: f64, to: &Path) {
     let src = gdal::Dataset::open(tile).unwrap();
@@ -356,11 +363,7 @@ fn a_line_that_fails_does_not_lose_the_others() {
         std::os::unix::fs::symlink(data.join(f), mirror.join(f)).unwrap();
     }
     let region = dir.join("heidelberg-west.toml");
-    let text = std::fs::read_to_string(root().join("config/regions/heidelberg.toml")).unwrap();
-    let start = text.find("[dem]").unwrap();
-    let end = text.find("[gtfs]").unwrap();
-    let text = format!("{}[dem]\nsources = [{{ name = \"dem/west.tif\" }}]\n\n{}", &text[..start], &text[end..]);
-    std::fs::write(&region, text).unwrap();
+    region_with_dem("heidelberg", "sources = [{ name = \"dem/west.tif\" }]", &region);
     let out = dir.join("out");
     let o = tracks(&region, &mirror, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -385,12 +388,9 @@ fn a_missing_tile_of_a_tile_pattern_is_skipped_with_a_warning() {
     std::fs::create_dir_all(&dir).unwrap();
     // Tiles N49E010 (absent from the mirror: as over the sea, where Copernicus has none) and
     // N49E011 (Lauf).
-    let text = std::fs::read_to_string(root().join("config/regions/lauf.toml")).unwrap();
-    let start = text.find("[dem]").unwrap();
-    let end = text.find("[gtfs]").unwrap();
-    let tiles = "[dem]\ntiles = { lat = [49, 49], lon = [10, 11], url = \"https://example.invalid/{NS}{lat:02}{EW}{lon:03}.hgt.zip\" }\n\n";
+    let tiles = "tiles = { lat = [49, 49], lon = [10, 11], url = \"https://example.invalid/{NS}{lat:02}{EW}{lon:03}.hgt.zip\" }";
     let region = dir.join("lauf-tiles.toml");
-    std::fs::write(&region, format!("{}{tiles}{}", &text[..start], &text[end..])).unwrap();
+    region_with_dem("lauf", tiles, &region);
     let out = dir.join("out");
     let o = tracks(&region, &data, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
