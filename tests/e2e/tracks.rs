@@ -401,3 +401,124 @@ fn a_missing_tile_of_a_tile_pattern_is_skipped_with_a_warning() {
     assert!(!report["tracks"].as_array().unwrap().is_empty());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A static file server on 127.0.0.1 with ETags (304 on If-None-Match), counting requests.
+struct Server {
+    port: u16,
+    log: std::sync::Arc<std::sync::Mutex<Vec<(String, u16)>>>,
+}
+
+fn serve(dir: PathBuf) -> Server {
+    use std::io::{BufRead, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let l = log.clone();
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(mut stream) = stream else { continue };
+            let mut reader = std::io::BufReader::new(stream.try_clone().unwrap());
+            let (mut request, mut etag_in) = (String::new(), None);
+            reader.read_line(&mut request).unwrap();
+            loop {
+                let mut h = String::new();
+                if reader.read_line(&mut h).unwrap() == 0 || h == "\r\n" {
+                    break;
+                }
+                if let Some(v) = h.to_ascii_lowercase().strip_prefix("if-none-match:") {
+                    etag_in = Some(v.trim().to_string());
+                }
+            }
+            let path = request.split_whitespace().nth(1).unwrap_or("/").trim_start_matches('/').to_string();
+            let file = dir.join(&path);
+            let (status, body, etag) = match std::fs::read(&file) {
+                Ok(bytes) => {
+                    let etag = format!("\"{}\"", bytes.len());
+                    if etag_in.as_deref() == Some(etag.as_str()) { (304, vec![], etag) } else { (200, bytes, etag) }
+                }
+                Err(_) => (404, b"not found".to_vec(), String::new()),
+            };
+            l.lock().unwrap().push((path, status));
+            let reason = match status {
+                200 => "OK",
+                304 => "Not Modified",
+                _ => "Not Found",
+            };
+            let head = format!(
+                "HTTP/1.1 {status} {reason}\r\nContent-Length: {}\r\nETag: {etag}\r\nConnection: close\r\n\r\n",
+                body.len()
+            );
+            let _ = stream.write_all(head.as_bytes()).and_then(|_| stream.write_all(&body));
+        }
+    });
+    Server { port, log }
+}
+
+/// The region config as `bavaria.toml` has it — every source with a URL, no mirror — served
+/// from 127.0.0.1: the sources are downloaded into the cache, revalidated (304) on the next
+/// run, and the tracks equal the ones built from the mirror.
+#[test]
+fn a_region_with_urls_downloads_caches_revalidates_and_builds() {
+    let Some(data) = sample_data() else { return };
+    let dir = out_dir("tracks-http");
+    std::fs::create_dir_all(&dir).unwrap();
+    let server = serve(data.clone());
+    let url = |name: &str| format!("{{ name = \"{name}\", url = \"http://127.0.0.1:{}/{name}\" }}", server.port);
+    let region = dir.join("lauf-online.toml");
+    std::fs::write(
+        &region,
+        format!(
+            "name = \"lauf\"\nbbox = [11.247, 49.499, 11.308, 49.530]\n[osm]\nsource = {}\n[dem]\nsources = [{}]\n\
+             [gtfs]\nsources = [{}]\n[stations]\nsource = {}\n",
+            url("osm/lauf-200115.osm.pbf"),
+            url("dem/N49E011.hgt.zip"),
+            url("gtfs/s2_nuernberg_lauf.zip"),
+            url("stations/db-stations-full.ndjson")
+        ),
+    )
+    .unwrap();
+    let (cache, out) = (dir.join("cache"), dir.join("out"));
+    let run = |out: &Path| {
+        torpa(&[
+            "tracks",
+            "--region",
+            region.to_str().unwrap(),
+            "--cache",
+            cache.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = run(&out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let first: Vec<(String, u16)> = server.log.lock().unwrap().drain(..).collect();
+    assert_eq!(first.len(), 4, "{first:?}");
+    assert!(first.iter().all(|(_, s)| *s == 200), "{first:?}");
+    // The cache holds the files and their SHA-256 in the manifest.
+    assert!(cache.join("osm/lauf-200115.osm.pbf").is_file());
+    let manifest = std::fs::read_to_string(cache.join("manifest.json")).unwrap();
+    assert!(manifest.contains("6c66ef683985a5d2514d1edecb816849be5a0f805fc42dd370241e68794423eb"), "lauf's SHA-256");
+    // Second run: every source revalidated with its ETag, nothing downloaded again.
+    let again = dir.join("again");
+    let o = run(&again);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let second: Vec<(String, u16)> = server.log.lock().unwrap().drain(..).collect();
+    assert!(second.len() == 4 && second.iter().all(|(_, s)| *s == 304), "{second:?}");
+    // Built from downloads, the tracks equal those built from the mirror.
+    let mirror = dir.join("mirror-out");
+    let o = tracks(&root().join("config/regions/lauf.toml"), &data, &mirror);
+    assert!(o.status.success());
+    let names = |d: &Path| xml_files(d).iter().map(|p| p.file_name().unwrap().to_owned()).collect::<Vec<_>>();
+    assert_eq!(names(&out), names(&mirror));
+    for x in xml_files(&out) {
+        assert_eq!(std::fs::read(&x).unwrap(), std::fs::read(mirror.join(x.file_name().unwrap())).unwrap());
+    }
+    for d in [&out, &again] {
+        assert_eq!(
+            std::fs::read(d.join("index.parquet")).unwrap(),
+            std::fs::read(mirror.join("index.parquet")).unwrap()
+        );
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+    let _ = std::fs::remove_dir_all(mirror.with_extension("cache"));
+}
