@@ -12,7 +12,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || command -v sudo >/dev/null && echo sudo)
 
 .PHONY: deps demo test bench tracks fmt clean
 
-# make tracks REGION=heidelberg: the sample regions read ../shared/data (or TORPA_MIRROR);
+# make tracks REGION=heidelberg: the sample regions read TORPA_MIRROR, else TORPA_SAMPLE_DATA, else ../shared/data;
 # others (bavaria, germany) download their sources into out/cache.
 REGION ?= heidelberg
 SAMPLE_REGIONS := heidelberg lauf
@@ -42,7 +42,7 @@ test: deps
 tracks: deps
 	$(CARGO) run $(if $(filter $(REGION),$(SAMPLE_REGIONS)),,--release) -p torpa -- \
 	  tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
-	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-../shared/data})
+	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}})
 
 # Every benchmark (BENCHMARKS.md): the driving model, one optimisation, track generation.
 # TORPA_BENCH_PBF=FILE measures the OSM stage on a large input (pipeline/benches/osm_large_input.py).
