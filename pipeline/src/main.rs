@@ -106,8 +106,9 @@ fn run_tracks(
     for s in &report.failed {
         tracing::warn!("failed: {s}");
     }
+    // Skipped plans (duplicates, lines beyond the extract) can be thousands: in report.md.
     for s in &report.skipped {
-        tracing::info!("skipped: {s}");
+        tracing::debug!("skipped: {s}");
     }
     tracing::info!(region = %r.name, tracks = report.tracks.len(), failed = report.failed.len(), skipped = report.skipped.len(), out = %out.display(), "tracks built");
     Ok(())
