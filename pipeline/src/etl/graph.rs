@@ -65,35 +65,44 @@ fn cell_of(p: (f64, f64)) -> (i32, i32) {
     ((p.0 / CELL_DEG).floor() as i32, (p.1 / CELL_DEG).floor() as i32)
 }
 
-/// Dijkstra labels over the directed edges, kept per thread between searches.
+/// Dijkstra labels over the directed edges, kept per thread between searches (12 bytes a
+/// state: a country's graph has millions).
 #[derive(Default)]
 struct Scratch {
     dist: Vec<f64>,
-    prev: Vec<Option<usize>>,
-    touched: Vec<usize>,
+    /// The state a label came from; [`NO_STATE`] for none.
+    prev: Vec<u32>,
+    touched: Vec<u32>,
 }
+
+const NO_STATE: u32 = u32::MAX;
 
 impl Scratch {
     fn prepare(&mut self, n: usize) {
+        assert!(n < NO_STATE as usize, "track graph of {n} directed edges: more than the router's u32 states");
         if self.dist.len() != n {
             self.dist = vec![f64::INFINITY; n];
-            self.prev = vec![None; n];
+            self.prev = vec![NO_STATE; n];
             self.touched.clear();
         }
     }
 
     fn set(&mut self, id: usize, d: f64, p: Option<usize>) {
         if self.dist[id].is_infinite() {
-            self.touched.push(id);
+            self.touched.push(id as u32);
         }
         self.dist[id] = d;
-        self.prev[id] = p;
+        self.prev[id] = p.map_or(NO_STATE, |p| p as u32);
+    }
+
+    fn prev(&self, id: usize) -> Option<usize> {
+        (self.prev[id] != NO_STATE).then_some(self.prev[id] as usize)
     }
 
     fn reset(&mut self) {
         for &i in &self.touched {
-            self.dist[i] = f64::INFINITY;
-            self.prev[i] = None;
+            self.dist[i as usize] = f64::INFINITY;
+            self.prev[i as usize] = NO_STATE;
         }
         self.touched.clear();
     }
@@ -363,7 +372,7 @@ impl TrackGraph {
             for (k, &t) in targets.iter().enumerate() {
                 if t == e.to && found[k].is_none() {
                     let mut chain = vec![id];
-                    while let Some(p) = s.prev[*chain.last().expect("non-empty")] {
+                    while let Some(p) = s.prev(*chain.last().expect("non-empty")) {
                         chain.push(p);
                     }
                     chain.reverse();
