@@ -102,6 +102,14 @@ impl Fetcher {
             .unwrap_or_default()
     }
 
+    /// The SHA-256 of a cached download as the manifest recorded it, when the file on disk
+    /// still has the recorded size (so a 4 GB extract is not hashed again on every run).
+    pub fn cached_sha256(&self, name: &str, path: &Path) -> Option<String> {
+        let entry = self.manifest().files.get(name).cloned()?;
+        let on_disk = std::fs::metadata(path).ok()?.len();
+        (path.starts_with(&self.cache) && on_disk == entry.size).then_some(entry.sha256)
+    }
+
     fn save_manifest(&self, m: &Manifest) -> anyhow::Result<()> {
         let text = serde_json::to_string_pretty(m)?;
         ddm::atomic::write(&self.manifest_path(), text.as_bytes()).context("writing the cache manifest")
@@ -396,6 +404,10 @@ mod tests {
         let manifest = std::fs::read_to_string(d.join("cache/manifest.json")).unwrap();
         assert!(manifest.contains(&sha_of(&body())) && manifest.contains(r#"\"v1\""#));
         assert_eq!(s.hits.lock().unwrap()["/data.bin"], 2);
+        // The recorded SHA-256 is reused while the file keeps its size, never after.
+        assert_eq!(f.cached_sha256(&source.name, &path), Some(sha_of(&body())));
+        std::fs::write(&path, b"changed").unwrap();
+        assert_eq!(f.cached_sha256(&source.name, &path), None);
     }
 
     #[test]

@@ -194,7 +194,11 @@ pub fn build_region(
         .collect::<Vec<_>>();
     let all_paths = std::iter::once(&osm_path).chain(&dem_paths).chain(&gtfs_paths).chain(stations_path.as_ref());
     for (name, p) in names.into_iter().zip(all_paths) {
-        sources.insert(name, super::fetch::sha256_file(p)?);
+        let sha = match fetcher.cached_sha256(&name, p) {
+            Some(sha) => sha,
+            None => super::fetch::sha256_file(p)?,
+        };
+        sources.insert(name, sha);
     }
 
     let rules = RouteRules::default();
