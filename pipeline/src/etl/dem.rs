@@ -18,15 +18,33 @@ use anyhow::{Context, bail};
 
 use super::graph::haversine_m;
 
-/// One raster held in memory: north-up, WGS 84.
+/// One raster: north-up, WGS 84. Its pixels are read on first use, so a region of many tiles
+/// holds in memory only those its tracks touch, and opening costs no pixel reads.
 struct Tile {
     name: String,
+    /// The path GDAL opens (inside the zip for `.hgt.zip`).
+    gdal_path: PathBuf,
     /// GDAL geotransform: x0, dx, 0, y0, 0, dy (dy < 0).
     gt: [f64; 6],
     width: usize,
     height: usize,
     nodata: Option<f64>,
-    data: Vec<f32>,
+    data: std::sync::OnceLock<Vec<f32>>,
+}
+
+impl Tile {
+    fn pixels(&self) -> anyhow::Result<&[f32]> {
+        if let Some(d) = self.data.get() {
+            return Ok(d);
+        }
+        let ds = gdal::Dataset::open(&self.gdal_path).with_context(|| format!("dem: opening {}", self.name))?;
+        let band = ds.rasterband(1).with_context(|| format!("dem: {}: no band 1", self.name))?;
+        let (w, h) = (self.width, self.height);
+        let buf =
+            band.read_as::<f32>((0, 0), (w, h), (w, h), None).with_context(|| format!("dem: reading {}", self.name))?;
+        // Two threads may read the same tile at once: the first stored wins, both are equal.
+        Ok(self.data.get_or_init(|| buf.data().to_vec()))
+    }
 }
 
 pub struct Dem {
@@ -106,7 +124,7 @@ fn gdal_path(path: &Path) -> PathBuf {
 }
 
 impl Dem {
-    /// Open every raster into one mosaic.
+    /// Open every raster into one mosaic (georeferencing checked now, pixels read on first use).
     pub fn open(paths: &[PathBuf]) -> anyhow::Result<Dem> {
         let mut tiles = Vec::with_capacity(paths.len());
         for p in paths {
@@ -118,16 +136,14 @@ impl Dem {
             }
             let band = ds.rasterband(1).with_context(|| format!("dem: {}: no band 1", p.display()))?;
             let (width, height) = band.size();
-            let buf = band
-                .read_as::<f32>((0, 0), (width, height), (width, height), None)
-                .with_context(|| format!("dem: reading {}", p.display()))?;
             tiles.push(Tile {
                 name: p.display().to_string(),
+                gdal_path: gp,
                 gt,
                 width,
                 height,
                 nodata: band.no_data_value(),
-                data: buf.data().to_vec(),
+                data: std::sync::OnceLock::new(),
             });
         }
         if tiles.is_empty() {
@@ -136,8 +152,9 @@ impl Dem {
         Ok(Dem { tiles })
     }
 
-    /// Bilinear elevation at a point; `None` outside the mosaic or next to a void.
-    pub fn sample(&self, lat: f64, lon: f64) -> Option<f64> {
+    /// Bilinear elevation at a point; `None` outside the mosaic or next to a void. An error
+    /// when a tile's pixels cannot be read.
+    pub fn sample(&self, lat: f64, lon: f64) -> anyhow::Result<Option<f64>> {
         for t in &self.tiles {
             // Pixel centres at x0 + (i + 0.5)·dx.
             let fx = (lon - t.gt[0]) / t.gt[1] - 0.5;
@@ -148,14 +165,16 @@ impl Dem {
             let (x0, y0) = (fx.floor() as usize, fy.floor() as usize);
             let (x1, y1) = ((x0 + 1).min(t.width - 1), (y0 + 1).min(t.height - 1));
             let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
+            let data = t.pixels()?;
             let v = |x: usize, y: usize| {
-                let z = f64::from(t.data[y * t.width + x]);
+                let z = f64::from(data[y * t.width + x]);
                 if t.nodata.is_some_and(|nd| z == nd) || z <= -1000.0 { None } else { Some(z) }
             };
-            let (a, b, c, d) = (v(x0, y0)?, v(x1, y0)?, v(x0, y1)?, v(x1, y1)?);
-            return Some((a * (1.0 - ax) + b * ax) * (1.0 - ay) + (c * (1.0 - ax) + d * ax) * ay);
+            let corners = (v(x0, y0), v(x1, y0), v(x0, y1), v(x1, y1));
+            let (Some(a), Some(b), Some(c), Some(d)) = corners else { return Ok(None) };
+            return Ok(Some((a * (1.0 - ax) + b * ax) * (1.0 - ay) + (c * (1.0 - ax) + d * ax) * ay));
         }
-        None
+        Ok(None)
     }
 
     fn covers(&self, lat: f64, lon: f64) -> bool {
@@ -202,7 +221,7 @@ impl Dem {
                     self.tiles.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
                 );
             }
-            z.push(if structure(s) { None } else { self.sample(lat, lon) });
+            z.push(if structure(s) { None } else { self.sample(lat, lon)? });
         }
         let voids_filled = s_m.iter().zip(&z).filter(|(s, v)| v.is_none() && !structure(**s)).count();
         // Fill voids and structures: straight line between the valid neighbours.
@@ -286,24 +305,28 @@ mod tests {
         let dem = Dem::open(&[hgt.clone()]).unwrap();
         // Ulm Hbf (DB station data).
         let (lat, lon) = (48.399437, 9.982227);
-        let z = dem.sample(lat, lon).unwrap();
+        let z = dem.sample(lat, lon).unwrap().unwrap();
         assert!((z - raw_hgt(&hgt, lat, lon)).abs() < 1e-3, "{z}");
         assert!((z - 478.0).abs() < 5.0, "Ulm Hbf is at 478 m: {z}");
         // The GeoTIFF cut from the same tiles gives the same ground near Kempten.
         let crop = Dem::open(&[tif]).unwrap();
         let both = Dem::open(&[sample("dem/N47E010.hgt").unwrap()]).unwrap();
         let (klat, klon) = (47.711745, 10.31761);
-        assert!((crop.sample(klat, klon).unwrap() - both.sample(klat, klon).unwrap()).abs() < 2.0);
+        assert!((crop.sample(klat, klon).unwrap().unwrap() - both.sample(klat, klon).unwrap().unwrap()).abs() < 2.0);
         // Zipped tiles open inside the zip: Lauf West.
-        let lauf = Dem::open(&[zipped]).unwrap().sample(49.501127, 11.277998).unwrap();
+        let lauf = Dem::open(&[zipped]).unwrap().sample(49.501127, 11.277998).unwrap().unwrap();
         assert!((300.0..360.0).contains(&lauf), "Lauf at {lauf} m");
     }
 
     #[test]
     fn the_reverse_profile_is_the_mirror_image_and_structures_are_bridged() {
         let (Some(west), Some(east)) = (sample("dem/N48E009.hgt"), sample("dem/N48E010.hgt")) else { return };
-        // Ulm – Neu-Ulm crosses 10° E: one mosaic of two tiles.
+        // Ulm – Neu-Ulm crosses 10° E: one mosaic of two tiles, whose pixels are read only
+        // once a sample needs them.
         let dem = Dem::open(&[west, east]).unwrap();
+        assert!(dem.tiles.iter().all(|t| t.data.get().is_none()), "opening reads no pixels");
+        dem.sample(48.399437, 9.982227).unwrap().unwrap();
+        assert!(dem.tiles[0].data.get().is_some() && dem.tiles[1].data.get().is_none());
         let path = [(48.399437, 9.982227), (48.393039, 10.004823), (48.389993, 10.026228)];
         let rules = ProfileRules { smooth_m: 150.0, ..Default::default() };
         let fwd = dem.profile(&path, &rules, |_| false).unwrap();
@@ -340,7 +363,7 @@ mod tests {
         let (r, c) = (k / n, k % n);
         let (lat, lon) = (48.0 - r as f64 / 1200.0, 10.0 + c as f64 / 1200.0);
         let dem = Dem::open(&[alps]).unwrap();
-        assert!(dem.sample(lat, lon).is_none());
+        assert!(dem.sample(lat, lon).unwrap().is_none());
         let path = [(lat, lon - 0.01), (lat, lon + 0.01)];
         let p = dem.profile(&path, &ProfileRules::default(), |_| false).unwrap();
         assert!(p.voids_filled > 0);
@@ -402,7 +425,7 @@ mod tests {
         let (a, b) = (Dem::open(&[zipped]).unwrap(), Dem::open(&[cog]).unwrap());
         // Lauf West, Lauf (links Pegnitz), and a point on a slope.
         for (lat, lon) in [(49.501127, 11.277998), (49.507130, 11.285283), (49.5333, 11.4111)] {
-            let (za, zb) = (a.sample(lat, lon).unwrap(), b.sample(lat, lon).unwrap());
+            let (za, zb) = (a.sample(lat, lon).unwrap().unwrap(), b.sample(lat, lon).unwrap().unwrap());
             assert!((za - zb).abs() < 1e-6, "{za} vs {zb}");
         }
         std::fs::remove_dir_all(dir).unwrap();
