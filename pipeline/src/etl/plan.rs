@@ -198,14 +198,16 @@ impl<'a> Matcher<'a> {
     }
 }
 
-/// The longest run of consecutive covered calls; the others are clipped.
-fn longest_run(covered: &[bool]) -> Option<(usize, usize)> {
+/// The longest run of consecutive `true`s, at least `min_len` long, as a half-open range
+/// (the first of equal runs). Lines are clipped to their longest covered run of stops, tracks
+/// to their longest routed run of pairs.
+pub fn longest_run(flags: &[bool], min_len: usize) -> Option<(usize, usize)> {
     let (mut best, mut start) = (None::<(usize, usize)>, None);
-    for (i, &c) in covered.iter().chain(std::iter::once(&false)).enumerate() {
+    for (i, &c) in flags.iter().chain(std::iter::once(&false)).enumerate() {
         match (c, start) {
             (true, None) => start = Some(i),
             (false, Some(s)) => {
-                if i - s >= 2 && best.is_none_or(|(a, b)| b - a < i - s) {
+                if i - s >= min_len.max(1) && best.is_none_or(|(a, b)| b - a < i - s) {
                     best = Some((s, i));
                 }
                 start = None;
@@ -272,7 +274,7 @@ fn plan_pattern(
     let covered: Vec<bool> =
         stops.iter().map(|s| s.as_ref().is_some_and(|s| m.on_track(s.lat_deg, s.lon_deg))).collect();
     let name_of = |i: usize| feed.stops.get(&p.stations[i]).map_or(p.stations[i].clone(), |s| s.name.clone());
-    let (a, b) = longest_run(&covered)?;
+    let (a, b) = longest_run(&covered, 2)?;
     let unmatched = (0..p.stations.len()).filter(|&i| inside[i] && !covered[i]).map(name_of).collect();
     let clipped =
         (0..p.stations.len()).filter(|&i| !inside[i] || ((i < a || i >= b) && covered[i])).map(name_of).collect();
@@ -319,7 +321,7 @@ pub fn from_osm(route: &TrainRoute, stops_by_id: &HashMap<i64, &Stop>, m: &Match
         calls.push(Some(planned));
     }
     let covered: Vec<bool> = calls.iter().map(Option::is_some).collect();
-    let (a, b) = longest_run(&covered)?;
+    let (a, b) = longest_run(&covered, 2)?;
     for (i, c) in calls.iter().enumerate() {
         if let Some(c) = c
             && (i < a || i >= b)
@@ -399,9 +401,10 @@ mod tests {
 
     #[test]
     fn the_longest_covered_run_is_kept() {
-        assert_eq!(longest_run(&[false, true, true, false, true, true, true]), Some((4, 7)));
-        assert_eq!(longest_run(&[true, true, false]), Some((0, 2)));
-        assert_eq!(longest_run(&[true, false, true]), None);
-        assert_eq!(longest_run(&[]), None);
+        assert_eq!(longest_run(&[false, true, true, false, true, true, true], 2), Some((4, 7)));
+        assert_eq!(longest_run(&[true, true, false], 2), Some((0, 2)));
+        assert_eq!(longest_run(&[true, false, true], 2), None);
+        assert_eq!(longest_run(&[true, false, true], 1), Some((0, 1)), "the first of equal runs");
+        assert_eq!(longest_run(&[], 1), None);
     }
 }

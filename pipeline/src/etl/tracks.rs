@@ -402,24 +402,11 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
     let legs = route_calls(inp.graph, &cands, &inp.rules);
     // The longest run of routed pairs becomes the track; the rest is reported.
     let routed: Vec<bool> = legs.iter().map(Option::is_some).collect();
-    let (mut a, mut b, mut start) = (0, 0, None);
-    for (i, &r) in routed.iter().chain(std::iter::once(&false)).enumerate() {
-        match (r, start) {
-            (true, None) => start = Some(i),
-            (false, Some(s)) => {
-                if i - s > b - a {
-                    (a, b) = (s, i);
-                }
-                start = None;
-            }
-            _ => {}
-        }
-    }
     let label = |i: usize| format!("{} → {}", plan.stops[i].name, plan.stops[i + 1].name);
     let unroutable: Vec<String> = (0..legs.len()).filter(|&i| legs[i].is_none()).map(label).collect();
-    if a == b {
+    let Some((a, b)) = super::plan::longest_run(&routed, 1) else {
         bail!("stage route: no stop pair is routable over the track graph: {}", unroutable.join(", "));
-    }
+    };
     let mut clipped = plan.clipped.clone();
     clipped.extend((0..plan.stops.len()).filter(|&i| i < a || i > b).map(|i| plan.stops[i].name.clone()));
 
