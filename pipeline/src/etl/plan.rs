@@ -292,7 +292,9 @@ fn plan_pattern(
         line,
         source: PlanSource::Gtfs { feed: feed_name.to_string(), route_id: p.route_id.clone(), trips: p.trips },
         stops: stops[a..b].iter().map(|s| s.clone().expect("covered")).collect(),
-        running_s: p.running_s[a..b - 1].iter().map(|&t| Some(t)).collect(),
+        // A running time of 0 (arrival in the minute of departure, in a messy feed) is no
+        // timetable: such a pair gets the minimum time + margin like an OSM line.
+        running_s: p.running_s[a..b - 1].iter().map(|&t| (t > 0.0).then_some(t)).collect(),
         clipped,
         unmatched,
     })

@@ -505,10 +505,10 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
         default_speed_kmh: DEFAULT_SPEED_KMH,
         defaults: DEFAULTS_TEXT.into(),
         supply_from_osm_share: t.supply_from_osm / length,
-        timetable: if plan.running_s.iter().all(Option::is_some) {
-            "gtfs".into()
-        } else {
-            format!("min-time + {:.0} %", TIME_MARGIN * 100.0)
+        timetable: match plan.running_s.iter().filter(|t| t.is_some()).count() {
+            n if n == plan.running_s.len() => "gtfs".into(),
+            0 => format!("min-time + {:.0} %", TIME_MARGIN * 100.0),
+            _ => format!("gtfs, min-time + {:.0} % where it has no running time", TIME_MARGIN * 100.0),
         },
         unmatched_stops: plan.unmatched.clone(),
         clipped_stops: clipped,
