@@ -39,6 +39,8 @@ pub struct Edge {
     pub length_m: f64,
     /// Index of the way in `RailNetwork::ways`.
     pub way: usize,
+    /// Along the way's node order (`:forward` tags apply), or against it (`:backward`).
+    pub forward: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -120,6 +122,8 @@ pub struct Candidate {
 pub struct Route {
     pub nodes: Vec<usize>,
     pub ways: Vec<Option<usize>>,
+    /// Whether the edge reaching each node runs along its way's node order (true for the first).
+    pub forward: Vec<bool>,
     pub length_m: f64,
     pub reversals: usize,
 }
@@ -178,8 +182,8 @@ impl TrackGraph {
                     && a != b
                 {
                     let len = haversine_m(g.coords[a], g.coords[b]);
-                    g.out[a].push(Edge { to: b, length_m: len, way: w });
-                    g.out[b].push(Edge { to: a, length_m: len, way: w });
+                    g.out[a].push(Edge { to: b, length_m: len, way: w, forward: true });
+                    g.out[b].push(Edge { to: a, length_m: len, way: w, forward: false });
                 }
             }
         }
@@ -350,7 +354,15 @@ impl TrackGraph {
         }
         let mut found: Vec<Option<Route>> = targets
             .iter()
-            .map(|&t| (t == from).then(|| Route { nodes: vec![from], ways: vec![None], length_m: 0.0, reversals: 0 }))
+            .map(|&t| {
+                (t == from).then(|| Route {
+                    nodes: vec![from],
+                    ways: vec![None],
+                    forward: vec![true],
+                    length_m: 0.0,
+                    reversals: 0,
+                })
+            })
             .collect();
         let mut left = found.iter().filter(|f| f.is_none()).count();
         let (edges, out_ids) = (&self.directed, &self.directed_out);
@@ -377,15 +389,16 @@ impl TrackGraph {
                     }
                     chain.reverse();
                     let mut nodes = vec![edges[chain[0]].0];
-                    let mut ways = vec![None];
+                    let (mut ways, mut forward) = (vec![None], vec![true]);
                     let mut length_m = 0.0;
                     for &c in &chain {
                         nodes.push(edges[c].1.to);
                         ways.push(Some(edges[c].1.way));
+                        forward.push(edges[c].1.forward);
                         length_m += edges[c].1.length_m;
                     }
                     let reversals = nodes.windows(3).filter(|w| w[0] == w[2]).count();
-                    found[k] = Some(Route { nodes, ways, length_m, reversals });
+                    found[k] = Some(Route { nodes, ways, forward, length_m, reversals });
                     left -= 1;
                 }
             }
@@ -452,6 +465,7 @@ mod tests {
         let r = g.route(n1, n5, &rules).expect("through the switch");
         assert_eq!(r.nodes.iter().map(|&i| g.osm_ids[i]).collect::<Vec<_>>(), vec![1, 2, 4, 5]);
         assert_eq!(r.reversals, 0);
+        assert_eq!(r.forward, [true, true, true, true], "1→2 on way 10, 2→4→5 on way 11: all along");
         let straight: f64 = haversine_m((49.0, 8.0), (49.0, 8.01))
             + haversine_m((49.0, 8.01), (49.0003, 8.0125))
             + haversine_m((49.0003, 8.0125), (49.002, 8.03));
@@ -474,6 +488,8 @@ mod tests {
         let back = g.route(n3, n5, &rules).unwrap();
         let ids: Vec<i64> = back.nodes.iter().map(|&i| g.osm_ids[i]).collect();
         assert_eq!(back.reversals, 1, "{ids:?}");
+        // From 3 the train first runs against way 10's node order (3 → 2).
+        assert!(!back.forward[1], "{:?}", back.forward);
         assert_eq!(&ids[ids.len() - 3..], &[2, 4, 5], "{ids:?}");
     }
 

@@ -9,8 +9,8 @@ use polars::prelude::{Column, DataFrame, ParquetWriter};
 
 use super::tracks::{RegionReport, TrackReport};
 
-/// A track's report row and the routed path (lat, lon) of each of its sections.
-pub type TrackPaths = (TrackReport, Vec<Vec<(f64, f64)>>);
+/// The routed path (lat, lon) of each section of a track, in the order of `RegionReport::tracks`.
+pub type TrackPaths = Vec<Vec<(f64, f64)>>;
 
 fn parquet(df: &mut DataFrame, path: &Path) -> anyhow::Result<()> {
     let mut bytes = Vec::new();
@@ -93,9 +93,10 @@ fn position(p: (f64, f64)) -> serde_json::Value {
     serde_json::json!([r(p.1), r(p.0)])
 }
 
-fn geojson(paths: &[TrackPaths]) -> serde_json::Value {
-    let features: Vec<serde_json::Value> = paths
+fn geojson(tracks: &[TrackReport], paths: &[TrackPaths]) -> serde_json::Value {
+    let features: Vec<serde_json::Value> = tracks
         .iter()
+        .zip(paths)
         .flat_map(|(t, legs)| {
             legs.iter().zip(&t.pairs).map(move |(leg, pair)| {
                 serde_json::json!({
@@ -172,7 +173,7 @@ fn markdown(report: &RegionReport) -> String {
 pub fn write_all(report: &RegionReport, paths: &[TrackPaths], out: &Path) -> anyhow::Result<()> {
     parquet(&mut index_table(report)?, &out.join("index.parquet"))?;
     parquet(&mut stations_table(report)?, &out.join("stations.parquet"))?;
-    ddm::atomic::write(&out.join("paths.geojson"), serde_json::to_string(&geojson(paths))?.as_bytes())?;
+    ddm::atomic::write(&out.join("paths.geojson"), serde_json::to_string(&geojson(&report.tracks, paths))?.as_bytes())?;
     ddm::atomic::write(&out.join("report.json"), serde_json::to_string_pretty(report)?.as_bytes())?;
     ddm::atomic::write(&out.join("report.md"), markdown(report).as_bytes())?;
     Ok(())

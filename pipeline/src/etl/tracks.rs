@@ -259,7 +259,7 @@ pub fn build_region(
                 for s in &plan.stops {
                     stations.entry(s.station_id()).or_insert_with(|| s.clone());
                 }
-                paths.push((tr.clone(), legs));
+                paths.push(legs);
                 report.tracks.push(tr);
             }
             Err(e) => report.failed.push(format!("{} ({}): {e:#}", plan.id, plan.name)),
@@ -542,16 +542,12 @@ fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<
     let mut points = Vec::with_capacity(coords.len());
     let mut structures: Vec<(f64, f64)> = Vec::new();
     for (k, &(lat, lon)) in coords.iter().enumerate() {
-        let way = path.ways.get(k + 1).copied().flatten().or(path.ways[k]).map(|w| &inp.net.ways[w]);
+        // The edge leaving node k (the one reaching it at the last node).
+        let e = if k + 1 < coords.len() { k + 1 } else { k };
+        let way = path.ways[e].map(|w| &inp.net.ways[w]);
+        // Against the way's node order the `:backward` limit applies.
         let speed = way.and_then(|w| {
-            // Against the way's direction the `:backward` limit applies.
-            let (here, next) = (path.nodes[k], path.nodes[(k + 1).min(path.nodes.len() - 1)]);
-            let (h, n) = (inp.graph.osm_ids[here], inp.graph.osm_ids[next]);
-            let pos = |id: i64| w.nodes.iter().position(|&x| x == id);
-            match (pos(h), pos(n)) {
-                (Some(i), Some(j)) if j < i => w.maxspeed_backward_kmh.or(w.maxspeed_forward_kmh),
-                _ => w.maxspeed_forward_kmh,
-            }
+            if path.forward[e] { w.maxspeed_forward_kmh } else { w.maxspeed_backward_kmh.or(w.maxspeed_forward_kmh) }
         });
         let e = way.map(|w| w.electrification.clone()).unwrap_or_default();
         if k + 1 < coords.len() {
