@@ -8,7 +8,8 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 # Run apt-get as root, or through sudo when there is one.
-SUDO := $(shell [ "$$(id -u)" = 0 ] || command -v sudo >/dev/null && echo sudo)
+# Written as if/elif so that root never gets sudo: `a || b && c` is `(a || b) && c` in sh.
+SUDO := $(shell if [ "$$(id -u)" = 0 ]; then :; elif command -v sudo >/dev/null; then echo sudo; fi)
 
 .PHONY: deps demo test bench tracks fmt clean
 

@@ -41,7 +41,16 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
+    /// Σ max(0, g) over the constraints. A design the problem could not judge never wins: a
+    /// NaN constraint counts as violated without bound (`f64::max` alone would take NaN as
+    /// satisfied), and so does an objective that is not finite (NaN, ±∞). Such a design is
+    /// infeasible with an infinite violation, so it ranks behind every design with finite
+    /// objectives and never enters a front, a tournament win over a judged design, or the
+    /// crowding distance (where a NaN would turn its neighbours' distances to NaN).
     pub fn violation(&self) -> f64 {
+        if self.objectives.iter().any(|f| !f.is_finite()) || self.constraints.iter().any(|g| g.is_nan()) {
+            return f64::INFINITY;
+        }
         self.constraints.iter().map(|g| g.max(0.0)).sum()
     }
 }

@@ -81,10 +81,14 @@ impl Population {
     }
 }
 
-/// `a` dominates `b` (minimisation).
+/// `a` dominates `b` (minimisation). A NaN objective is the worst value there is: it is
+/// dominated by any number and dominates nothing (plain comparisons with NaN are all false,
+/// which would leave it never dominated).
 pub fn dominates(a: &[f64], b: &[f64]) -> bool {
+    let worst_if_nan = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
     let mut better = false;
     for (x, y) in a.iter().zip(b) {
+        let (x, y) = (worst_if_nan(*x), worst_if_nan(*y));
         if x > y {
             return false;
         }

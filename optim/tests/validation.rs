@@ -111,3 +111,78 @@ fn every_evaluated_design_is_reported_once_in_order() {
     assert_eq!(seen, (0..=5).map(|g| (g, 20)).collect::<Vec<_>>());
     assert_eq!(pop.evaluations, 120);
 }
+
+/// ZDT1 whose objectives are NaN where x0 > 0.9: a model that cannot judge part of its space.
+struct Zdt1NanBeyond09;
+
+impl Problem for Zdt1NanBeyond09 {
+    fn variables(&self) -> Vec<Variable> {
+        Zdt::One.variables()
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn evaluate(&self, x: &[f64]) -> Evaluation {
+        if x[0] > 0.9 {
+            Evaluation { objectives: vec![f64::NAN; 2], ..Default::default() }
+        } else {
+            Zdt::One.evaluate(x)
+        }
+    }
+}
+
+#[test]
+fn a_nan_objective_counts_as_worst_and_never_reaches_the_front() {
+    let pop = Nsga2 { population: 100, generations: 249, seed: 1, ..Default::default() }.run(&Zdt1NanBeyond09);
+    let front = pop.front();
+    assert!(!front.is_empty());
+    for ind in &front {
+        assert!(ind.eval.objectives.iter().all(|f| f.is_finite()), "NaN design on the front: {:?}", ind.x[0]);
+        assert!(!ind.crowding.is_nan(), "NaN crowding distance");
+    }
+    // The reachable part of ZDT1's front is f2 = 1 − √f1 for f1 ∈ [0, 0.9]. Its exact
+    // hypervolume against (1.1, 1.1): the strip f1 ∈ [0, 0.9] up to f2 = 1.1 less the area
+    // under the front, plus the box f1 ∈ [0.9, 1.1] above the front's end point.
+    let area_under = 0.9 - 2.0 / 3.0 * 0.9f64.powf(1.5); // ∫₀^0.9 (1 − √f) df
+    let f2_end = 1.0 - 0.9f64.sqrt();
+    let exact = 0.9 * 1.1 - area_under + (1.1 - 0.9) * (1.1 - f2_end);
+    let hv = hypervolume(&pop.front_objectives(), &[1.1, 1.1]);
+    println!("ZDT1 with NaN beyond x0 = 0.9: HV {hv:.4} of the reachable front's {exact:.4}");
+    assert!(hv >= 0.99 * exact, "HV {hv} < 99 % of the reachable front's {exact}");
+    // Dominance itself: a NaN is dominated by a number and dominates nothing.
+    assert!(optim::nsga2::dominates(&[1.0, 0.5], &[f64::NAN, 0.5]));
+    assert!(!optim::nsga2::dominates(&[f64::NAN, 0.5], &[1.0, 1.0]));
+}
+
+/// OSY whose first constraint is NaN where x0 < 2: such designs must count as violated.
+struct OsyNanConstraint;
+
+impl Problem for OsyNanConstraint {
+    fn variables(&self) -> Vec<Variable> {
+        Osy.variables()
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn evaluate(&self, x: &[f64]) -> Evaluation {
+        let mut e = Osy.evaluate(x);
+        if x[0] < 2.0 {
+            e.constraints[0] = f64::NAN;
+        }
+        e
+    }
+}
+
+#[test]
+fn a_nan_constraint_counts_as_violated() {
+    let e = Evaluation { objectives: vec![0.0], constraints: vec![f64::NAN, -1.0], extra: vec![] };
+    assert!(e.violation() > 0.0 && e.violation().is_infinite());
+    let pop = Nsga2 { population: 100, generations: 100, seed: 2, ..Default::default() }.run(&OsyNanConstraint);
+    let front = pop.front();
+    assert!(!front.is_empty());
+    // OSY's front has a piece at x0 = 0 (and 1): without the fix, NaN-constraint designs count
+    // as satisfied there and fill that part of the front.
+    for ind in &front {
+        assert!(ind.x[0] >= 2.0, "a design with a NaN constraint is on the front: x0 = {}", ind.x[0]);
+    }
+}
