@@ -1,18 +1,25 @@
 //! `torpa optimize` (one track) and `torpa batch` (many tracks, sharded): the genetic algorithm
 //! over the design framework, written as hive-partitioned Parquet for analysts:
-//! `designs/`, `pareto/`, `runs/` and `errors/`, each `region=R/track=T/part-0.parquet`, and a
-//! Pareto-front plot per track in `plots/`.
+//! `designs/`, `pareto/`, `best/`, `runs/` and `errors/`, each
+//! `region=R/track=T/part-0.parquet`, and a Pareto-front plot per track in `plots/`.
+//!
+//! As the paper does, each architecture is optimised on its own variables (one NSGA-II run
+//! per architecture, the population shared out among them), so that no architecture's front
+//! is crowded out by another's; the track's front is the non-dominated union of theirs, and
+//! `best/` holds each architecture's lowest-LCC feasible design.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use polars::prelude::{Column, DataFrame, ParquetReader, ParquetWriter, SerReader};
+use polars::prelude::{Column, DataFrame, DataType, FrozenCategories, ParquetReader, ParquetWriter, SerReader};
 use rayon::prelude::*;
 
 use crate::design::catalog::{ArchitectureCatalog, ComponentCatalog};
 use crate::design::config::DesignConfig;
-use crate::design::framework::{CONSTRAINTS, DesignSpace, EXTRA, FAILURES, SIZE_VARIABLES, TrackProblem};
+use crate::design::framework::{
+    CONSTRAINTS, Design, DesignSpace, EXTRA, Extra, FAILURES, INTERNAL_EXTRA, SIZE_VARIABLES, TrackProblem,
+};
 
 #[derive(clap::Args, Clone)]
 pub struct Settings {
@@ -25,7 +32,8 @@ pub struct Settings {
     /// Design framework settings (train body, mass model, service, limits, optimiser).
     #[arg(long, default_value = "config/design.toml")]
     design: PathBuf,
-    /// Override the population size of config/design.toml.
+    /// Override the population size of config/design.toml (the whole run's: shared out
+    /// among the architectures, at least 8 each).
     #[arg(long)]
     population: Option<usize>,
     /// Override the number of generations.
@@ -252,19 +260,19 @@ fn optimize_track(
         components: inputs.components.clone(),
         config: inputs.config.clone(),
     };
-    let problem = TrackProblem { space: &space, objectives: inputs.config.optimizer.objectives.clone() };
     let o = &inputs.config.optimizer;
-    let nsga =
-        optim::Nsga2 { population: o.population, generations: o.generations, seed: o.seed, ..Default::default() };
-    let mut designs: Vec<(usize, optim::Individual)> = Vec::new();
-    let pop = nsga.run_observed(&problem, |g, evaluated, _| designs.extend(evaluated.iter().map(|i| (g, i.clone()))));
-    let front: Vec<(usize, optim::Individual)> = pop.front().into_iter().map(|i| (o.generations, i.clone())).collect();
+    let runs = optimize_architectures(&space, &o.objectives, o.population, o.generations, o.seed);
+    let evaluations: usize = runs.iter().map(|r| r.evaluations).sum();
+    let designs: Vec<DesignRow> = runs.iter().flat_map(|r| r.designs.iter().cloned()).collect();
+    let front = non_dominated(runs.iter().flat_map(|r| r.front.iter().cloned()).collect());
+    let best: Vec<DesignRow> = runs.iter().filter_map(|r| best_of(&r.designs)).cloned().collect();
     let track_id = space.track.id.clone();
-    write_table(&partition(out, "designs", region, &track_id), design_frame(&space, &problem, &designs)?)?;
-    write_table(&partition(out, "pareto", region, &track_id), design_frame(&space, &problem, &front)?)?;
+    write_table(&partition(out, "designs", region, &track_id), design_frame(&space, &o.objectives, &designs)?)?;
+    write_table(&partition(out, "pareto", region, &track_id), design_frame(&space, &o.objectives, &front)?)?;
+    write_table(&partition(out, "best", region, &track_id), design_frame(&space, &o.objectives, &best)?)?;
     crate::output::plot::write_pareto(
         &space,
-        &problem.objectives,
+        &o.objectives,
         &designs,
         &front,
         &out.join("plots").join(format!("region={region}")).join(format!("{track_id}.svg")),
@@ -279,10 +287,14 @@ fn optimize_track(
             Column::new("input_hash".into(), [hash.as_str()]),
             Column::new("torpa_version".into(), [env!("CARGO_PKG_VERSION")]),
             Column::new("population".into(), [o.population as u64]),
+            Column::new(
+                "population_per_architecture".into(),
+                [population_per_architecture(o.population, space.catalog.architectures.len()) as u64],
+            ),
             Column::new("generations".into(), [o.generations as u64]),
             Column::new("seed".into(), [o.seed]),
             Column::new("objectives".into(), [o.objectives.join(",").as_str()]),
-            Column::new("evaluations".into(), [pop.evaluations as u64]),
+            Column::new("evaluations".into(), [evaluations as u64]),
             Column::new("pareto_designs".into(), [front.len() as u64]),
             Column::new("seconds".into(), [seconds]),
         ],
@@ -294,51 +306,161 @@ fn optimize_track(
     Ok(Outcome { track_id, designs: designs.len(), pareto: front.len(), seconds, skipped: false })
 }
 
+/// One evaluated design and the generation that produced it.
+#[derive(Debug, Clone)]
+pub struct DesignRow {
+    pub generation: usize,
+    pub design: Design,
+    pub individual: optim::Individual,
+}
+
+impl DesignRow {
+    pub fn extra(&self) -> Extra {
+        Extra::from_slice(&self.individual.eval.extra).expect("the framework's extras")
+    }
+}
+
+/// What optimising one architecture gave.
+pub struct ArchitectureRun {
+    /// Every design evaluated, in order.
+    pub designs: Vec<DesignRow>,
+    /// The final population's feasible non-dominated designs.
+    pub front: Vec<DesignRow>,
+    pub evaluations: usize,
+}
+
+/// Each architecture's share of the population: equal, at least 8 (NSGA-II needs a few to
+/// keep a front's extremes and its middle).
+pub fn population_per_architecture(population: usize, architectures: usize) -> usize {
+    population.div_ceil(architectures.max(1)).max(8)
+}
+
+/// One NSGA-II run per architecture of the catalogue, on that architecture's variables,
+/// in parallel; architecture `a` is seeded `seed + a`, so that results do not depend on
+/// which thread runs which.
+pub fn optimize_architectures(
+    space: &DesignSpace,
+    objectives: &[String],
+    population: usize,
+    generations: usize,
+    seed: u64,
+) -> Vec<ArchitectureRun> {
+    let n = space.catalog.architectures.len();
+    let population = population_per_architecture(population, n);
+    (0..n)
+        .into_par_iter()
+        .map(|architecture| {
+            let problem = TrackProblem { space, architecture, objectives: objectives.to_vec() };
+            let nsga = optim::Nsga2 {
+                population,
+                generations,
+                seed: seed.wrapping_add(architecture as u64),
+                ..Default::default()
+            };
+            let mut designs = Vec::new();
+            let pop = nsga.run_observed(&problem, |generation, evaluated, _| {
+                designs.extend(evaluated.iter().map(|i| DesignRow {
+                    generation,
+                    design: problem.decode(&i.x),
+                    individual: i.clone(),
+                }))
+            });
+            let front = pop
+                .front()
+                .into_iter()
+                .map(|i| DesignRow { generation: generations, design: problem.decode(&i.x), individual: i.clone() })
+                .collect();
+            ArchitectureRun { designs, front, evaluations: pop.evaluations }
+        })
+        .collect()
+}
+
+/// The rows no other row dominates (all are feasible), in their order.
+fn non_dominated(rows: Vec<DesignRow>) -> Vec<DesignRow> {
+    let objectives: Vec<&[f64]> = rows.iter().map(|r| r.individual.eval.objectives.as_slice()).collect();
+    let keep: Vec<bool> =
+        objectives.iter().map(|a| !objectives.iter().any(|b| optim::nsga2::dominates(b, a))).collect();
+    rows.into_iter().zip(keep).filter_map(|(r, k)| k.then_some(r)).collect()
+}
+
+/// An architecture's best design: its lowest-LCC feasible one (the first of equals), or,
+/// where none is feasible, the least infeasible one, so that the table says why.
+fn best_of(designs: &[DesignRow]) -> Option<&DesignRow> {
+    let lcc = |r: &DesignRow| r.extra().lcc_eur_per_km;
+    let feasible = designs
+        .iter()
+        .filter(|r| r.individual.feasible() && lcc(r).is_finite())
+        .reduce(|a, b| if lcc(b) < lcc(a) { b } else { a });
+    feasible
+        .or_else(|| designs.iter().reduce(|a, b| if b.individual.violation < a.individual.violation { b } else { a }))
+}
+
 fn previous_hash(runs: &Path) -> Option<String> {
     let f = std::fs::File::open(runs).ok()?;
     let df = ParquetReader::new(f).finish().ok()?;
     df.column("input_hash").ok()?.str().ok()?.get(0).map(str::to_string)
 }
 
-fn design_frame(
-    space: &DesignSpace,
-    problem: &TrackProblem,
-    rows: &[(usize, optim::Individual)],
-) -> anyhow::Result<DataFrame> {
+/// A number, or null where it was not computed (NaN) or is no number (±∞).
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// The table of designs: what each is (architecture, its attributes, sizes), how it fares
+/// (objectives, feasibility, constraint values) and what it gives (every extra). Objectives
+/// and metrics of a design whose run did not complete are null, never a penalty or 0.
+fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) -> anyhow::Result<DataFrame> {
     let n = rows.len();
+    let specs: Vec<_> = rows.iter().map(|r| &space.catalog.architectures[r.design.architecture]).collect();
+    let extras: Vec<Extra> = rows.iter().map(DesignRow::extra).collect();
+    let computed: Vec<bool> = extras.iter().map(|e| e.lcc_eur_per_km.is_finite()).collect();
+    let failure_type = DataType::from_frozen_categories(
+        FrozenCategories::new(FAILURES.iter().copied()).map_err(|e| anyhow::anyhow!("failure categories: {e}"))?,
+    );
     let mut cols = vec![
         Column::new("track".into(), vec![space.track.id.as_str(); n]),
-        Column::new("generation".into(), rows.iter().map(|(g, _)| *g as u64).collect::<Vec<_>>()),
+        Column::new("generation".into(), rows.iter().map(|r| r.generation as u32).collect::<Vec<_>>()),
+        Column::new("architecture".into(), specs.iter().map(|s| s.id.as_str()).collect::<Vec<_>>()),
+        Column::new("zero_emission".into(), specs.iter().map(|s| s.attributes().zero_emission).collect::<Vec<_>>()),
+        Column::new("needs_wire".into(), specs.iter().map(|s| s.attributes().needs_wire).collect::<Vec<_>>()),
+        Column::new("plug_in".into(), specs.iter().map(|s| s.attributes().plug_in).collect::<Vec<_>>()),
+        Column::new("energy_carrier".into(), specs.iter().map(|s| s.attributes().energy_carrier).collect::<Vec<_>>()),
     ];
-    let decoded: Vec<_> = rows.iter().map(|(_, i)| space.decode(&i.x)).collect();
-    cols.push(Column::new(
-        "architecture".into(),
-        decoded.iter().map(|d| space.catalog.architectures[d.architecture].id.as_str()).collect::<Vec<_>>(),
-    ));
     for (k, name) in SIZE_VARIABLES.iter().enumerate() {
-        cols.push(Column::new((*name).into(), decoded.iter().map(|d| d.sizes[k]).collect::<Vec<Option<f64>>>()));
+        cols.push(Column::new((*name).into(), rows.iter().map(|r| r.design.sizes[k]).collect::<Vec<Option<f64>>>()));
     }
-    for (k, name) in problem.objectives.iter().enumerate() {
+    for (k, name) in objectives.iter().enumerate() {
         cols.push(Column::new(
             format!("objective_{name}").as_str().into(),
-            rows.iter().map(|(_, i)| i.eval.objectives[k]).collect::<Vec<f64>>(),
+            rows.iter()
+                .zip(&computed)
+                .map(|(r, c)| if *c { finite(r.individual.eval.objectives[k]) } else { None })
+                .collect::<Vec<Option<f64>>>(),
         ));
     }
-    cols.push(Column::new("feasible".into(), rows.iter().map(|(_, i)| i.feasible()).collect::<Vec<bool>>()));
-    cols.push(Column::new("violation".into(), rows.iter().map(|(_, i)| i.violation).collect::<Vec<f64>>()));
+    cols.push(Column::new("feasible".into(), rows.iter().map(|r| r.individual.feasible()).collect::<Vec<bool>>()));
+    cols.push(
+        Column::new(
+            "failure".into(),
+            extras.iter().map(|e| FAILURES[(e.failure_code as usize).min(FAILURES.len() - 1)]).collect::<Vec<_>>(),
+        )
+        .cast(&failure_type)
+        .map_err(|e| anyhow::anyhow!("failure column: {e}"))?,
+    );
+    cols.push(Column::new("violation".into(), rows.iter().map(|r| r.individual.violation).collect::<Vec<f64>>()));
     for (k, name) in CONSTRAINTS.iter().enumerate() {
-        cols.push(Column::new((*name).into(), rows.iter().map(|(_, i)| i.eval.constraints[k]).collect::<Vec<f64>>()));
+        cols.push(Column::new(
+            (*name).into(),
+            rows.iter().map(|r| finite(r.individual.eval.constraints[k])).collect::<Vec<Option<f64>>>(),
+        ));
     }
     for (k, name) in EXTRA.iter().enumerate() {
-        if *name == "failure_code" {
-            cols.push(Column::new(
-                "failure".into(),
-                rows.iter()
-                    .map(|(_, i)| FAILURES[(i.eval.extra[k] as usize).min(FAILURES.len() - 1)])
-                    .collect::<Vec<_>>(),
-            ));
-        } else if *name != "architecture_index" {
-            cols.push(Column::new((*name).into(), rows.iter().map(|(_, i)| i.eval.extra[k]).collect::<Vec<f64>>()));
+        let values = rows.iter().map(|r| r.individual.eval.extra[k]);
+        match *name {
+            _ if INTERNAL_EXTRA.contains(name) => {}
+            "iterations" => cols.push(Column::new((*name).into(), values.map(|v| v as u32).collect::<Vec<_>>())),
+            "converged" => cols.push(Column::new((*name).into(), values.map(|v| v > 0.0).collect::<Vec<_>>())),
+            _ => cols.push(Column::new((*name).into(), values.map(finite).collect::<Vec<Option<f64>>>())),
         }
     }
     DataFrame::new(n, cols).map_err(|e| anyhow::anyhow!("designs table: {e}"))

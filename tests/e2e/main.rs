@@ -5,6 +5,7 @@ use std::process::Command;
 
 use polars::prelude::*;
 
+mod design_sanity;
 mod optimize;
 mod tracks;
 

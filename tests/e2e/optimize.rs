@@ -47,7 +47,10 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
     let o = torpa(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let designs = read(&part(&out, "designs", "allgaeu", "immenstadt-oberstdorf"));
-    assert_eq!(designs.height(), 12 * 4, "every evaluated design is a row");
+    // Ten architectures, each run on its own: 12 shared out is less than 8 each, so 8 each,
+    // over the initial population and 3 generations.
+    let evaluations = 10 * 8 * 4;
+    assert_eq!(designs.height(), evaluations, "every evaluated design is a row");
     for col in [
         "architecture",
         "diesel_kw",
@@ -59,8 +62,61 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
         "iterations",
         "diesel_l",
         "failure",
+        "zero_emission",
+        "needs_wire",
+        "plug_in",
+        "energy_carrier",
+        "storage_start_kwh",
+        "storage_end_kwh",
+        "storage_refill_kwh",
+        "g_charge_balance",
     ] {
         assert!(designs.column(col).is_ok(), "designs lacks {col}");
+    }
+    for internal in ["architecture_index", "failure_code", "start_battery"] {
+        assert!(designs.column(internal).is_err(), "designs has the internal {internal}");
+    }
+    assert_eq!(designs.column("feasible").unwrap().dtype(), &DataType::Boolean);
+    assert_eq!(designs.column("converged").unwrap().dtype(), &DataType::Boolean);
+    assert_eq!(designs.column("iterations").unwrap().dtype(), &DataType::UInt32);
+    assert!(matches!(designs.column("failure").unwrap().dtype(), DataType::Enum(..)));
+    // Not computed is null, never a penalty or 0.0: a design whose run failed has no
+    // objectives and no metrics; every other has all of them.
+    let failure = designs.column("failure").unwrap().cast(&DataType::String).unwrap();
+    let failure = failure.str().unwrap();
+    let run_failed = ["energy_exhausted", "stalled", "cannot_brake", "no_arrival", "configuration", "not_finite"];
+    let mut failed = 0;
+    for col in ["objective_lcc_eur_per_km", "lcc_eur_per_km", "co2_wtw_kg_per_km", "mass_t", "diesel_l"] {
+        let v = designs.column(col).unwrap().f64().unwrap().clone();
+        failed = 0;
+        for i in 0..designs.height() {
+            let f = failure.get(i).unwrap();
+            if run_failed.contains(&f) {
+                failed += 1;
+                assert_eq!(v.get(i), None, "{col} of a {f} design");
+            } else {
+                assert!(v.get(i).is_some_and(f64::is_finite), "{col} missing for a {f} design");
+            }
+        }
+    }
+    assert!(failed > 0, "this track has designs that cannot run (the EMU)");
+    // One best design per architecture: each architecture's lowest-LCC feasible design.
+    let best = read(&part(&out, "best", "allgaeu", "immenstadt-oberstdorf"));
+    assert_eq!(best.height(), 10);
+    let arch = designs.column("architecture").unwrap().str().unwrap();
+    let lcc = designs.column("lcc_eur_per_km").unwrap().f64().unwrap();
+    let feasible = designs.column("feasible").unwrap().bool().unwrap();
+    for i in 0..best.height() {
+        let a = best.column("architecture").unwrap().str().unwrap().get(i).unwrap();
+        let mine: Vec<f64> = (0..designs.height())
+            .filter(|&k| arch.get(k) == Some(a) && feasible.get(k) == Some(true))
+            .filter_map(|k| lcc.get(k))
+            .collect();
+        let b = best.column("lcc_eur_per_km").unwrap().f64().unwrap().get(i);
+        match mine.iter().copied().reduce(f64::min) {
+            Some(min) => assert_eq!(b, Some(min), "{a}"),
+            None => assert_eq!(best.column("feasible").unwrap().bool().unwrap().get(i), Some(false), "{a}"),
+        }
     }
     let pareto = read(&part(&out, "pareto", "allgaeu", "immenstadt-oberstdorf"));
     assert!(pareto.height() > 0);
@@ -80,7 +136,7 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
         }
     }
     let runs = read(&part(&out, "runs", "allgaeu", "immenstadt-oberstdorf"));
-    assert_eq!(runs.column("evaluations").unwrap().u64().unwrap().get(0), Some(48));
+    assert_eq!(runs.column("evaluations").unwrap().u64().unwrap().get(0), Some(evaluations as u64));
     assert!(out.join("plots/region=allgaeu/immenstadt-oberstdorf.svg").exists());
     // Same seed, same inputs: the same designs, bit for bit.
     let again = dir.join("again");
@@ -88,7 +144,7 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
         vec!["optimize", "--track", track.to_str().unwrap(), "--out", again.to_str().unwrap(), "--region", "allgaeu"];
     args2.extend(SMALL);
     assert!(torpa(&args2).status.success());
-    for table in ["designs", "pareto"] {
+    for table in ["designs", "pareto", "best"] {
         assert!(
             std::fs::read(part(&out, table, "allgaeu", "immenstadt-oberstdorf")).unwrap()
                 == std::fs::read(part(&again, table, "allgaeu", "immenstadt-oberstdorf")).unwrap(),

@@ -9,7 +9,7 @@ use polars::prelude::*;
 
 use crate::{json, out_dir, root, torpa};
 
-fn sample_data() -> Option<PathBuf> {
+pub(crate) fn sample_data() -> Option<PathBuf> {
     let p = std::env::var_os("TORPA_SAMPLE_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data"));
     if p.join("osm").is_dir() {
         Some(p.canonicalize().unwrap())
@@ -19,7 +19,7 @@ fn sample_data() -> Option<PathBuf> {
     }
 }
 
-fn tracks(region: &Path, mirror: &Path, out: &Path) -> std::process::Output {
+pub(crate) fn tracks(region: &Path, mirror: &Path, out: &Path) -> std::process::Output {
     torpa(&[
         "tracks",
         "--region",
@@ -33,7 +33,7 @@ fn tracks(region: &Path, mirror: &Path, out: &Path) -> std::process::Output {
     ])
 }
 
-fn xml_files(dir: &Path) -> Vec<PathBuf> {
+pub(crate) fn xml_files(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .map(|d| {
             d.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "xml")).collect()

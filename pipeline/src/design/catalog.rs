@@ -26,6 +26,48 @@ pub struct ArchitectureSpec {
     pub variables: Vec<VariableSpec>,
 }
 
+/// What an architecture is, for the analyst: derived from its modules (so that a new
+/// architecture cannot state them wrongly) and written into every table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Attributes {
+    /// No emission at the train (tank-to-wheel): no diesel engine on board.
+    pub zero_emission: bool,
+    /// Runs only under the wire: an overhead line or third rail and nothing on board to
+    /// drive with where there is none.
+    pub needs_wire: bool,
+    /// A battery train without an on-board source: recharged from the wire, stationary
+    /// chargers or the depot.
+    pub plug_in: bool,
+    /// What it carries its energy as: `diesel`, `hydrogen`, `electricity`, or
+    /// `diesel+electricity` (a bi-mode train).
+    pub energy_carrier: &'static str,
+}
+
+impl ArchitectureSpec {
+    pub fn has(&self, module: &str) -> bool {
+        self.modules.iter().any(|m| m == module)
+    }
+
+    pub fn attributes(&self) -> Attributes {
+        let diesel = self.has("diesel");
+        let fuel_cell = self.has("fuel_cell");
+        let wire = self.has("overhead_line") || self.has("third_rail");
+        let storage = ["battery", "supercapacitor", "flywheel"].iter().any(|m| self.has(m));
+        let electric = wire || self.has("stationary_charging");
+        Attributes {
+            zero_emission: !diesel,
+            needs_wire: wire && !diesel && !fuel_cell && !storage,
+            plug_in: self.has("battery") && !diesel && !fuel_cell,
+            energy_carrier: match (diesel, fuel_cell) {
+                (true, _) if electric => "diesel+electricity",
+                (true, _) => "diesel",
+                (false, true) => "hydrogen",
+                (false, false) => "electricity",
+            },
+        }
+    }
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArchitectureCatalog {
@@ -202,6 +244,29 @@ mod tests {
         let fc = cat.architectures.iter().find(|a| a.id == "fuel_cell_battery").unwrap();
         assert_eq!(fc.strategy, ddm::power::StrategyName::FcFollowSoc);
         assert!(fc.variables.iter().any(|v| v.name == "hydrogen_tank_kg"));
+    }
+
+    #[test]
+    fn every_architecture_says_what_it_is() {
+        let cat = ArchitectureCatalog::load(&root().join("config/architectures.toml")).unwrap();
+        let of = |id: &str| cat.architectures.iter().find(|a| a.id == id).unwrap().attributes();
+        // (id, zero emission, needs wire, plug-in, energy carrier), from what each train is.
+        let expected = [
+            ("diesel_hydraulic", false, false, false, "diesel"),
+            ("diesel_electric", false, false, false, "diesel"),
+            ("diesel_battery", false, false, false, "diesel"),
+            ("diesel_supercapacitor", false, false, false, "diesel"),
+            ("diesel_flywheel", false, false, false, "diesel"),
+            ("battery_electric", true, false, true, "electricity"),
+            ("fuel_cell_battery", true, false, false, "hydrogen"),
+            ("fuel_cell_supercapacitor", true, false, false, "hydrogen"),
+            ("emu", true, true, false, "electricity"),
+            ("bi_mode", false, false, false, "diesel+electricity"),
+        ];
+        assert_eq!(expected.len(), cat.architectures.len(), "a new architecture needs a row here");
+        for (id, zero_emission, needs_wire, plug_in, energy_carrier) in expected {
+            assert_eq!(of(id), Attributes { zero_emission, needs_wire, plug_in, energy_carrier }, "{id}");
+        }
     }
 
     #[test]

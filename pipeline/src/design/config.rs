@@ -70,7 +70,11 @@ pub struct Limits {
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InnerLoop {
+    /// Relative change of the fuel per km at which the loop has converged.
     pub tolerance: f64,
+    /// |end − start| of each storage, as a share of its usable window, at which a run counts
+    /// as charge-neutral.
+    pub charge_tolerance: f64,
     pub max_iterations: usize,
 }
 

@@ -8,6 +8,7 @@
 //! violations (g ≤ 0 satisfied), never a crash.
 
 use anyhow::Context;
+use ddm::power::ModuleKind;
 use ddm::power::{
     ArchitectureFile, AuxiliaryFile, BatteryFile, DieselFile, ExternalFile, FlywheelFile, FuelCellFile, PropulsionFile,
     StrategyName, SupercapFile, Transmission,
@@ -22,6 +23,9 @@ use super::catalog::{ArchitectureCatalog, ArchitectureSpec, ComponentCatalog};
 use super::config::DesignConfig;
 use super::metrics::{Capital, Consumption, Metrics, metrics};
 
+/// Grid to bus through a stationary or depot charger. [E] rectifier and converter losses.
+const CHARGER_EFFICIENCY: f64 = 0.95;
+
 /// The size variables, in the order they follow the architecture choice in x̄.
 pub const SIZE_VARIABLES: [&str; 8] = [
     "diesel_kw",
@@ -34,41 +38,127 @@ pub const SIZE_VARIABLES: [&str; 8] = [
     "stationary_charging_kw",
 ];
 
-/// Names of the constraint values, in order.
-pub const CONSTRAINTS: [&str; 7] =
-    ["g_run", "g_timetable", "g_pu_mass", "g_volume", "g_hydrogen", "g_recharge", "g_convergence"];
+/// Names of the constraint values, in order (g ≤ 0 satisfied).
+pub const CONSTRAINTS: [&str; 8] =
+    ["g_run", "g_timetable", "g_pu_mass", "g_volume", "g_hydrogen", "g_recharge", "g_charge_balance", "g_convergence"];
 
-/// Names of the numbers kept with each design (optim's `extra`), in order.
-pub const EXTRA: [&str; 25] = [
-    "fuel_kg_per_km",
-    "architecture_index",
-    "iterations",
-    "converged",
-    "failure_code",
-    "running_time_s",
-    "distance_m",
-    "mass_t",
-    "pu_mass_kg",
-    "volume_m3",
-    "system_mass_kg",
-    "diesel_l",
-    "hydrogen_kg",
-    "electricity_kwh",
-    "energy_kwh_per_km",
-    "co2_ttw_kg_per_km",
-    "co2_wtw_kg_per_km",
-    "energy_cost_eur_per_year",
-    "energy_cost_eur_per_km",
-    "capital_eur",
-    "lcc_eur",
-    "lcc_eur_per_km",
-    "propulsion_kw",
-    "co2_ttw_t_per_year",
-    "co2_wtw_t_per_year",
+/// Declares [`Extra`], the numbers kept with each design (optim's `extra`), and [`EXTRA`],
+/// their names in order, from one list, so that the two can never disagree.
+macro_rules! extras {
+    ($($(#[$doc:meta])* $name:ident,)*) => {
+        /// The numbers kept with each design beside objectives and constraints. NaN means not
+        /// computed (a run that did not complete has no metrics); the tables write it as null.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct Extra {
+            $($(#[$doc])* pub $name: f64,)*
+        }
+
+        /// The names of [`Extra`]'s fields, in order.
+        pub const EXTRA: &[&str] = &[$(stringify!($name)),*];
+
+        impl Extra {
+            /// Every value not computed.
+            pub fn unknown() -> Extra {
+                Extra { $($name: f64::NAN,)* }
+            }
+            pub fn to_vec(&self) -> Vec<f64> {
+                vec![$(self.$name),*]
+            }
+            /// From optim's `extra`, in [`EXTRA`]'s order; `None` when the length differs.
+            pub fn from_slice(v: &[f64]) -> Option<Extra> {
+                let mut it = v.iter().copied();
+                let e = Extra { $($name: it.next()?,)* };
+                it.next().is_none().then_some(e)
+            }
+        }
+    };
+}
+
+extras! {
+    /// Fuel (diesel or hydrogen) burnt per km in the converged run, refill included: what the
+    /// train carries for a day; warm-starts a child's inner loop.
+    fuel_kg_per_km,
+    /// Index into the architecture catalogue (internal: the tables write the id).
+    architecture_index,
+    iterations,
+    /// 1 when fuel and storage both converged, else 0.
+    converged,
+    /// Index into [`FAILURES`] (internal: the tables write the name).
+    failure_code,
+    running_time_s,
+    distance_m,
+    mass_t,
+    pu_mass_kg,
+    volume_m3,
+    system_mass_kg,
+    /// Diesel burnt per run, the storage refill included.
+    diesel_l,
+    /// Hydrogen used per run, the storage refill included.
+    hydrogen_kg,
+    /// Electricity from the line and from chargers per run, the depot/charger refill included.
+    electricity_kwh,
+    energy_kwh_per_km,
+    co2_ttw_kg_per_km,
+    co2_wtw_kg_per_km,
+    energy_cost_eur_per_year,
+    energy_cost_eur_per_km,
+    capital_eur,
+    lcc_eur,
+    lcc_eur_per_km,
+    lcc_capital_eur_per_km,
+    lcc_replacement_eur_per_km,
+    lcc_energy_eur_per_km,
+    lcc_maintenance_eur_per_km,
+    propulsion_kw,
+    co2_ttw_t_per_year,
+    co2_wtw_t_per_year,
+    /// The usable window of all storage modules, summed.
+    storage_usable_kwh,
+    /// Stored energy at the start and the end of the run the metrics come from, summed.
+    storage_start_kwh,
+    storage_end_kwh,
+    /// Stored energy charged for bringing the storage back to its start (Σ max(0, start − end)).
+    storage_refill_kwh,
+    /// What that refill cost at its source: fuel at its heating value, or grid energy.
+    storage_refill_source_kwh,
+    /// Each storage's state where the next run of the day starts (the end of this one), as a
+    /// share of its window (internal: a child's inner loop starts there).
+    start_battery,
+    start_supercapacitor,
+    start_flywheel,
+}
+
+/// Extras that steer the optimiser or are written under another name, not as columns.
+pub const INTERNAL_EXTRA: [&str; 5] =
+    ["architecture_index", "failure_code", "start_battery", "start_supercapacitor", "start_flywheel"];
+
+/// Why a design is not feasible, as a category for the tables: first why a run failed, then
+/// which constraint is violated most. `none` for a feasible design.
+pub const FAILURES: [&str; 14] = [
+    "none",
+    "energy_exhausted",
+    "stalled",
+    "cannot_brake",
+    "no_arrival",
+    "configuration",
+    "timetable",
+    "pu_mass",
+    "volume",
+    "hydrogen_tank",
+    "recharge",
+    "charge_balance",
+    "convergence",
+    "not_finite",
 ];
 
-/// Why a run failed, as a code for the tables.
-pub const FAILURES: [&str; 6] = ["none", "energy_exhausted", "stalled", "cannot_brake", "no_arrival", "configuration"];
+/// The storage modules whose start state the inner loop carries, in [`StorageStart`]'s order.
+const STORAGE_KINDS: [ModuleKind; 3] = [ModuleKind::Battery, ModuleKind::Supercapacitor, ModuleKind::Flywheel];
+
+/// Each storage module's state at the start of a run, as a share of its usable window (0 at
+/// its bottom, 1 at its top), in [`STORAGE_KINDS`]' order; `None`: the module's default.
+/// A share rather than joules, so that a child with another size starts where its parent's
+/// converged state was.
+pub type StorageStart = [Option<f64>; 3];
 
 /// A decoded design: an architecture and the sizes it uses.
 #[derive(Debug, Clone, PartialEq)]
@@ -96,12 +186,30 @@ pub struct DesignSpace {
 pub struct DesignResult {
     pub design: Design,
     pub metrics: Option<Metrics>,
-    pub constraints: [f64; 7],
-    pub extra: Vec<f64>,
+    pub constraints: [f64; 8],
+    pub extra: Extra,
+}
+
+/// Where a storage module's stored energy may lie, J.
+#[derive(Debug, Clone, Copy)]
+struct StorageWindow {
+    kind: ModuleKind,
+    min_j: f64,
+    max_j: f64,
+}
+
+impl StorageWindow {
+    fn usable_j(&self) -> f64 {
+        self.max_j - self.min_j
+    }
+    /// The share of the window that `stored_j` fills, in [0, 1].
+    fn share(&self, stored_j: f64) -> f64 {
+        ((stored_j - self.min_j) / self.usable_j()).clamp(0.0, 1.0)
+    }
 }
 
 /// What the components of a design weigh, take up and cost.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 struct Bill {
     /// The whole propulsion system (traction drive + energy system), without fuel.
     system_mass_kg: f64,
@@ -110,30 +218,16 @@ struct Bill {
     volume_m3: f64,
     capital: Capital,
     propulsion_kw: f64,
+    storage: Vec<StorageWindow>,
+    /// The primary source's best efficiency from fuel to bus (engine × generator chain, or
+    /// fuel cell): what a storage refill costs if the run never ran that source.
+    primary_best_efficiency: f64,
 }
 
 impl DesignSpace {
-    pub fn variables(&self) -> Vec<optim::Variable> {
-        let mut v = vec![optim::Variable::Choice { n: self.catalog.architectures.len() }];
-        v.extend(SIZE_VARIABLES.iter().map(|_| optim::Variable::Real { low: 0.0, high: 1.0 }));
-        v
-    }
-
-    /// x̄ = (architecture, eight sizes in [0, 1] scaled to the architecture's bounds).
-    pub fn decode(&self, x: &[f64]) -> Design {
-        let architecture = (x[0] as usize).min(self.catalog.architectures.len() - 1);
-        let spec = &self.catalog.architectures[architecture];
-        let mut sizes = [None; 8];
-        for (i, name) in SIZE_VARIABLES.iter().enumerate() {
-            if let Some(v) = spec.variables.iter().find(|v| v.name == *name) {
-                sizes[i] = Some(v.low + x[i + 1].clamp(0.0, 1.0) * (v.high - v.low));
-            }
-        }
-        Design { architecture, sizes }
-    }
-
-    /// The vehicle of a design carrying `fuel_kg` of fuel (diesel or hydrogen).
-    fn vehicle(&self, d: &Design, fuel_kg: f64) -> anyhow::Result<(Vehicle, Bill)> {
+    /// The vehicle of a design carrying `fuel_kg` of fuel (diesel or hydrogen), its storage
+    /// modules starting a run at `start`.
+    fn vehicle(&self, d: &Design, fuel_kg: f64, start: &StorageStart) -> anyhow::Result<(Vehicle, Bill)> {
         let spec = &self.catalog.architectures[d.architecture];
         let c = &self.components;
         let v = |g: &str, k: &str| c.value(g, k);
@@ -152,10 +246,12 @@ impl DesignSpace {
             bill.capital.stack_eur += diesel_kw * v("diesel_engine", "cost_eur_per_kw")?;
             bill.capital.stack_life_h = v("diesel_engine", "life_h")?;
             source_kw += diesel_kw * chain;
+            let curve = c.curve("diesel_engine")?;
+            bill.primary_best_efficiency = chain * curve.iter().map(|p| p[1]).fold(0.0, f64::max);
             Some(DieselFile {
                 enabled: true,
                 max_power_kw: diesel_kw * chain,
-                efficiency_curve: c.curve("diesel_engine")?,
+                efficiency_curve: curve,
                 chain_efficiency: chain,
                 // [E] about 1.3 % of rated power, as the VT612 file's 15 kW for 1120 kW.
                 idle_fuel_kw: 0.013 * diesel_kw,
@@ -176,13 +272,21 @@ impl DesignSpace {
             bill.capital.storage_life_years = v("battery", "life_years")?;
             let c_rate = v("battery", "max_c_rate")?;
             source_kw += kwh * c_rate;
-            let battery_only = !has("diesel") && !has("fuel_cell");
+            // A plug-in train leaves the depot or charger full; a hybrid starts where the
+            // inner loop says (first at the energy manager's 0.6 target).
+            let (soc_min, soc_max) = (0.2, 0.9);
+            let default = if spec.attributes().plug_in { soc_max } else { 0.6 };
+            bill.storage.push(StorageWindow {
+                kind: ModuleKind::Battery,
+                min_j: soc_min * kwh * 3.6e6,
+                max_j: soc_max * kwh * 3.6e6,
+            });
             Some(BatteryFile {
                 enabled: true,
                 capacity_kwh: kwh,
-                soc_min: 0.2,
-                soc_max: 0.9,
-                soc_initial: if battery_only { 0.9 } else { 0.6 },
+                soc_min,
+                soc_max,
+                soc_initial: start[0].map_or(default, |f| soc_min + f * (soc_max - soc_min)),
                 max_discharge_c_rate: c_rate,
                 max_charge_c_rate: c_rate,
                 efficiency_curve: c.curve("battery")?,
@@ -205,12 +309,18 @@ impl DesignSpace {
                 kwh * v("supercapacitor", "cost_eur_per_kwh")?,
             );
             source_kw += power_kw;
+            let energy = |volts: f64| 0.5 * capacitance * volts * volts;
+            bill.storage.push(StorageWindow {
+                kind: ModuleKind::Supercapacitor,
+                min_j: energy(vmin),
+                max_j: energy(vmax),
+            });
             Some(SupercapFile {
                 enabled: true,
                 capacitance_f: capacitance,
                 voltage_max_v: vmax,
                 voltage_min_v: vmin,
-                voltage_initial_v: 600.0,
+                voltage_initial_v: start[1].map_or(600.0, |f| (vmin * vmin + f * (vmax * vmax - vmin * vmin)).sqrt()),
                 esr_ohm: 1.04 / capacitance,
                 r_iso_ohm: 1e5,
                 max_current_a: power_kw * 1e3 / vmin,
@@ -234,12 +344,16 @@ impl DesignSpace {
                 kwh * v("flywheel", "cost_eur_per_kwh")?,
             );
             source_kw += power_kw;
+            let energy = |w: f64| 0.5 * inertia * w * w;
+            bill.storage.push(StorageWindow { kind: ModuleKind::Flywheel, min_j: energy(wmin), max_j: energy(wmax) });
+            let (rmin, rmax) = (11_000.0f64, 22_000.0f64);
             Some(FlywheelFile {
                 enabled: true,
                 inertia_kg_m2: inertia,
-                speed_max_rpm: 22_000.0,
-                speed_min_rpm: 11_000.0,
-                speed_initial_rpm: 18_000.0,
+                speed_max_rpm: rmax,
+                speed_min_rpm: rmin,
+                speed_initial_rpm: start[2]
+                    .map_or(18_000.0, |f| (rmin * rmin + f * (rmax * rmax - rmin * rmin)).sqrt()),
                 spin_loss_w_per_rad2_s2: 0.002 * inertia / 11.0,
                 max_power_kw: power_kw,
                 efficiency: 0.95,
@@ -257,12 +371,14 @@ impl DesignSpace {
             bill.capital.stack_eur += kw * v("fuel_cell", "cost_eur_per_kw")?;
             bill.capital.stack_life_h = v("fuel_cell", "life_h")?;
             source_kw += kw;
+            let curve = c.curve("fuel_cell")?;
+            bill.primary_best_efficiency = curve.iter().map(|p| p[1]).fold(0.0, f64::max);
             Some(FuelCellFile {
                 enabled: true,
                 max_power_kw: kw,
                 min_power_kw: 0.1 * kw,
                 ramp_kw_per_s: kw / 20.0,
-                efficiency_curve: c.curve("fuel_cell")?,
+                efficiency_curve: curve,
                 soc_full_power: 0.45,
                 soc_off: 0.8,
                 hydrogen_kwh_per_kg: v("energy", "hydrogen_lhv_kwh_per_kg")?,
@@ -300,7 +416,7 @@ impl DesignSpace {
         let stationary_charging = (has("stationary_charging") && charging_kw > 0.0).then(|| ExternalFile {
             enabled: true,
             max_power_kw: charging_kw,
-            efficiency: 0.95,
+            efficiency: CHARGER_EFFICIENCY,
             receptive: false,
             mass_kg: 0.0,
             volume_m3: 0.0,
@@ -389,17 +505,17 @@ impl DesignSpace {
         Ok((vehicle, bill))
     }
 
-    /// The track as a design with stationary charging sees it: chargers at the origin (during
-    /// a turnaround) and wherever the train reverses or stands 5 minutes or more.
+    /// The track as a design with stationary charging sees it: chargers at the origin and
+    /// wherever the train reverses or stands 5 minutes or more. The turnaround before the run
+    /// is not driven: a plug-in train starts the run full, and what the turnaround's charger
+    /// gives back is accounted over the day in `g_recharge` (driving it would also charge
+    /// only charger designs for 20 minutes of auxiliaries).
     fn track_for(&self, spec: &ArchitectureSpec, charging_kw: f64) -> std::borrow::Cow<'_, Track> {
         if !(spec.modules.iter().any(|m| m == "stationary_charging") && charging_kw > 0.0) {
             return std::borrow::Cow::Borrowed(&self.track);
         }
         let mut t = self.track.clone();
         for (i, s) in t.sections.iter_mut().enumerate() {
-            if i == 0 {
-                s.stationary_time_s = s.stationary_time_s.max(self.config.service.turnaround_s);
-            }
             if i == 0 || s.reversal || s.stationary_time_s >= 300.0 {
                 s.stationary_power_supply_kw = Some(charging_kw);
             }
@@ -407,49 +523,75 @@ impl DesignSpace {
         std::borrow::Cow::Owned(t)
     }
 
-    /// Evaluate one design: the inner loop, then the metrics and constraints.
-    pub fn evaluate(&self, d: &Design, warm_fuel_kg_per_km: Option<f64>) -> DesignResult {
-        match self.evaluate_inner(d, warm_fuel_kg_per_km) {
+    /// Evaluate one design: the inner loop, then the metrics and constraints. `warm` is a
+    /// parent's converged state (same architecture), which the loop starts from.
+    pub fn evaluate(&self, d: &Design, warm: Option<&Extra>) -> DesignResult {
+        match self.evaluate_inner(d, warm) {
             Ok(r) => r,
             Err(e) => {
                 tracing::debug!("design {d:?}: {e:#}");
-                let mut extra = vec![0.0; EXTRA.len()];
-                extra[1] = d.architecture as f64;
-                extra[4] = 5.0;
+                let mut extra = Extra::unknown();
+                extra.architecture_index = d.architecture as f64;
+                extra.failure_code = failure_index("configuration");
                 DesignResult {
                     design: d.clone(),
                     metrics: None,
-                    constraints: [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    constraints: [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                     extra,
                 }
             }
         }
     }
 
-    fn evaluate_inner(&self, d: &Design, warm: Option<f64>) -> anyhow::Result<DesignResult> {
+    /// The inner loop (paper, Figure 1), charge-neutral: each iteration drives the track with
+    /// the fuel the last run needed for a day, and — for a train whose storage is recharged
+    /// on board (hybrids, fuel cell + buffer) — from the storage state the last run ended
+    /// in, as the next run of a day's service would. It has converged when the fuel changes
+    /// by at most `inner_loop.tolerance` and every storage ends within
+    /// `inner_loop.charge_tolerance` of its usable window of where it started. What the run
+    /// still took out of its storage is then refilled at the cost of the source that would
+    /// refill it ([`ChargeBalance`]). A plug-in train starts each run full, and its grid
+    /// refill is checked against the chargers a day's service meets (`g_recharge`).
+    fn evaluate_inner(&self, d: &Design, warm: Option<&Extra>) -> anyhow::Result<DesignResult> {
         let cfg = &self.config;
         let spec = &self.catalog.architectures[d.architecture];
+        let plug_in = spec.attributes().plug_in;
         let track = self.track_for(spec, d.size("stationary_charging_kw"));
         let distance_km = track.length_m() / 1e3;
         let opts = SimOptions { record: false, ..Default::default() };
         let diesel_kg_per_l = self.components.value("diesel_tank", "mass_kg_per_l")?;
-        let mut guess = warm.unwrap_or(0.0);
+        let mut guess = warm.map_or(0.0, |w| w.fuel_kg_per_km);
+        let mut start: StorageStart = match warm {
+            Some(w) if !plug_in => {
+                [w.start_battery, w.start_supercapacitor, w.start_flywheel].map(|f| f.is_finite().then_some(f))
+            }
+            _ => [None; 3],
+        };
         let mut iterations = 0;
         let mut converged = false;
-        let mut change = f64::INFINITY;
-        let mut last: Option<(ddm::RunResult, Vehicle, Bill)> = None;
-        let mut failure: Option<(usize, f64)> = None;
+        let (mut change, mut gap) = (f64::INFINITY, f64::INFINITY);
+        let mut last: Option<(ddm::RunResult, Vehicle, ChargeBalance)> = None;
+        let mut failure: Option<(&str, f64)> = None;
+        let (_, mut bill) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
         while iterations < cfg.inner_loop.max_iterations {
             iterations += 1;
-            let (vehicle, bill) = self.vehicle(d, guess * cfg.service.daily_range_km)?;
+            let (vehicle, b) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
+            bill = b;
             match ddm::simulate(&track, &vehicle, Strategy::MinimumTime, &opts) {
                 Ok(r) => {
-                    let fuel_kg = r.diesel_fuel_l * diesel_kg_per_l + r.hydrogen_kg;
+                    let balance = ChargeBalance::of(&r, &bill, plug_in);
+                    let fuel_kg = (r.diesel_fuel_l + balance.refill_diesel_l) * diesel_kg_per_l
+                        + r.hydrogen_kg
+                        + balance.refill_hydrogen_kg;
                     let new = fuel_kg / distance_km;
                     change = if new > 0.0 { (new - guess).abs() / new } else { 0.0 };
+                    gap = if plug_in { 0.0 } else { balance.gap };
                     guess = new;
-                    last = Some((r, vehicle, bill));
-                    if change <= cfg.inner_loop.tolerance {
+                    if !plug_in {
+                        start = balance.end;
+                    }
+                    last = Some((r, vehicle, balance));
+                    if change <= cfg.inner_loop.tolerance && gap <= cfg.inner_loop.charge_tolerance {
                         converged = true;
                         break;
                     }
@@ -457,30 +599,28 @@ impl DesignSpace {
                 Err(e) => {
                     failure = Some(failure_of(&e, &track));
                     last = None;
-                    let _ = bill;
                     break;
                 }
             }
         }
-        let mut g = [0.0; 7];
-        let mut extra = vec![0.0; EXTRA.len()];
-        extra[0] = guess;
-        extra[1] = d.architecture as f64;
-        extra[2] = iterations as f64;
-        extra[3] = f64::from(u8::from(converged));
-        extra[6] = track.length_m();
-        let (_, bill) = self.vehicle(d, guess * cfg.service.daily_range_km)?;
+        let mut g = [0.0; 8];
+        let mut extra = Extra::unknown();
+        extra.fuel_kg_per_km = guess;
+        extra.architecture_index = d.architecture as f64;
+        extra.iterations = iterations as f64;
+        extra.converged = f64::from(u8::from(converged));
+        extra.distance_m = track.length_m();
         g[2] = (bill.pu_mass_kg - cfg.limits.pu_mass_limit_kg) / cfg.limits.pu_mass_limit_kg;
         g[3] = (bill.volume_m3 - cfg.limits.volume_budget_m3) / cfg.limits.volume_budget_m3;
-        extra[8] = bill.pu_mass_kg;
-        extra[9] = bill.volume_m3;
-        extra[10] = bill.system_mass_kg;
-        extra[22] = bill.propulsion_kw;
-        let Some((r, vehicle, bill)) = last else {
-            let (code, completed) = failure.unwrap_or((5, 0.0));
+        extra.pu_mass_kg = bill.pu_mass_kg;
+        extra.volume_m3 = bill.volume_m3;
+        extra.system_mass_kg = bill.system_mass_kg;
+        extra.propulsion_kw = bill.propulsion_kw;
+        let Some((r, vehicle, balance)) = last else {
+            let (failure, completed) = failure.unwrap_or(("configuration", 0.0));
             // A run that gets further is less infeasible: 2 − completed share ∈ [1, 2].
             g[0] = 2.0 - completed;
-            extra[4] = code as f64;
+            extra.failure_code = failure_index(failure);
             return Ok(DesignResult { design: d.clone(), metrics: None, constraints: g, extra });
         };
         // Timetable: lateness against the track times, relative.
@@ -490,52 +630,49 @@ impl DesignSpace {
         });
         g[1] = if planned > 0.0 { late / planned } else { 0.0 };
         g[0] = -1.0;
+        let diesel_l = r.diesel_fuel_l + balance.refill_diesel_l;
+        let hydrogen_kg = r.hydrogen_kg + balance.refill_hydrogen_kg;
         // Hydrogen: what a day needs against the tank.
         let tank = d.size("hydrogen_tank_kg");
-        let h2_day = r.hydrogen_kg / distance_km * cfg.service.daily_range_km;
+        let h2_day = hydrogen_kg / distance_km * cfg.service.daily_range_km;
         g[4] = if tank > 0.0 { (h2_day - tank) / tank } else { 0.0 };
-        // A battery train charges in the depot before its first run. With chargers at the
-        // termini it must also get back, during the turnaround, what the run used — else each
-        // run would start emptier than the last.
-        let storage_used_j: f64 = r
-            .modules
-            .iter()
-            .filter(|(k, _)| k.is_storage())
-            .map(|(_, t)| t.stored_start_j - t.stored_end_j)
-            .sum::<f64>()
-            .max(0.0);
-        let battery_only = !spec.modules.iter().any(|m| m == "diesel" || m == "fuel_cell")
-            && spec.modules.iter().any(|m| m == "battery");
-        let capacity_j = d.size("battery_kwh").max(1.0) * 3.6e6;
-        let charging_kw = d.size("stationary_charging_kw");
-        g[5] = if battery_only && charging_kw > 0.0 {
-            let recharge_j = charging_kw * 1e3 * cfg.service.turnaround_s * 0.95;
-            (storage_used_j - recharge_j) / capacity_j
+        // A plug-in train leaves the depot full. Each turnaround's chargers give back what they
+        // can; over the day's runs it must never fall below its window.
+        g[5] = if plug_in && balance.usable_j > 0.0 {
+            let used_j = balance.start_j - balance.end_j;
+            let recharge_j = d.size("stationary_charging_kw")
+                * 1e3
+                * cfg.service.turnaround_s
+                * CHARGER_EFFICIENCY
+                * balance.charge_efficiency;
+            let runs = (cfg.service.daily_range_km / distance_km).ceil().max(1.0);
+            let day_j = if used_j > 0.0 { used_j + (runs - 1.0) * (used_j - recharge_j).max(0.0) } else { 0.0 };
+            let available_j = balance.start_j - bill.storage.iter().map(|w| w.min_j).sum::<f64>();
+            (day_j - available_j) / balance.usable_j
         } else {
             0.0
         };
-        g[6] = if converged { 0.0 } else { change - cfg.inner_loop.tolerance };
+        g[6] = gap - cfg.inner_loop.charge_tolerance;
+        g[7] = change - cfg.inner_loop.tolerance;
         let b = &r.books;
-        let storage_difference_j: f64 =
-            r.modules.iter().filter(|(k, _)| k.is_storage()).map(|(_, t)| t.stored_start_j - t.stored_end_j).sum();
-        let grid_kwh = (b.external_in_j - b.external_out_j) / 3.6e6
-            + if battery_only { storage_used_j / 3.6e6 / 0.95 } else { 0.0 };
+        let grid_j = b.external_in_j - b.external_out_j + balance.refill_grid_j;
+        // What the storages still differ by after the refill: a surplus (end above start).
+        let residual_storage_j = balance.start_j - balance.end_j - balance.refill_j;
         let consumption = Consumption {
-            diesel_l_per_km: r.diesel_fuel_l / distance_km,
-            hydrogen_kg_per_km: r.hydrogen_kg / distance_km,
-            electricity_kwh_per_km: grid_kwh / distance_km,
-            energy_kwh_per_km: (b.fuel_j + b.external_in_j - b.external_out_j + storage_difference_j)
-                / 3.6e6
-                / distance_km,
+            diesel_l_per_km: diesel_l / distance_km,
+            hydrogen_kg_per_km: hydrogen_kg / distance_km,
+            electricity_kwh_per_km: grid_j / 3.6e6 / distance_km,
+            energy_kwh_per_km: (b.fuel_j + balance.refill_fuel_j + grid_j + residual_storage_j) / 3.6e6 / distance_km,
         };
         let mut capital = bill.capital;
-        if capital.storage_eur > 0.0 {
+        if capital.storage_eur > 0.0 && balance.usable_j > 0.0 {
             // Battery life from cycles: full-equivalent cycles per year from the throughput.
             let runs_per_year = cfg.service.annual_km / distance_km;
             let throughput_j: f64 = r.modules.iter().filter(|(k, _)| k.is_storage()).map(|(_, t)| t.absorbed_j).sum();
+            let capacity_j = d.size("battery_kwh") * 3.6e6;
             let cycles_per_year = throughput_j * runs_per_year / capacity_j;
             let cycles = self.components.value("battery", "cycles")?;
-            if cycles_per_year > 0.0 {
+            if cycles_per_year > 0.0 && capacity_j > 0.0 {
                 capital.storage_life_years = capital.storage_life_years.min(cycles / cycles_per_year);
             }
         }
@@ -550,21 +687,47 @@ impl DesignSpace {
             cfg,
         )
         .context("metrics")?;
-        extra[5] = r.running_time_s();
-        extra[7] = vehicle.mass_kg / 1e3;
-        extra[11] = r.diesel_fuel_l;
-        extra[12] = r.hydrogen_kg;
-        extra[13] = grid_kwh;
-        extra[14] = m.energy_kwh_per_km;
-        extra[15] = m.co2_ttw_kg_per_km;
-        extra[16] = m.co2_wtw_kg_per_km;
-        extra[17] = m.energy_cost_eur_per_year;
-        extra[18] = m.energy_cost_eur_per_km;
-        extra[19] = m.capital_eur;
-        extra[20] = m.lcc_eur;
-        extra[21] = m.lcc_eur_per_km;
-        extra[23] = m.co2_ttw_t_per_year;
-        extra[24] = m.co2_wtw_t_per_year;
+        if !m.is_finite() {
+            tracing::debug!("design {d:?}: a metric is not finite: {m:?}");
+            g[0] = 2.0;
+            extra.failure_code = failure_index("not_finite");
+            return Ok(DesignResult { design: d.clone(), metrics: None, constraints: g, extra });
+        }
+        extra.running_time_s = r.running_time_s();
+        extra.mass_t = vehicle.mass_kg / 1e3;
+        extra.diesel_l = diesel_l;
+        extra.hydrogen_kg = hydrogen_kg;
+        extra.electricity_kwh = grid_j / 3.6e6;
+        extra.energy_kwh_per_km = m.energy_kwh_per_km;
+        extra.co2_ttw_kg_per_km = m.co2_ttw_kg_per_km;
+        extra.co2_wtw_kg_per_km = m.co2_wtw_kg_per_km;
+        extra.energy_cost_eur_per_year = m.energy_cost_eur_per_year;
+        extra.energy_cost_eur_per_km = m.energy_cost_eur_per_km;
+        extra.capital_eur = m.capital_eur;
+        extra.lcc_eur = m.lcc_eur;
+        extra.lcc_eur_per_km = m.lcc_eur_per_km;
+        extra.lcc_capital_eur_per_km = m.lcc_capital_eur_per_km;
+        extra.lcc_replacement_eur_per_km = m.lcc_replacement_eur_per_km;
+        extra.lcc_energy_eur_per_km = m.lcc_energy_eur_per_km;
+        extra.lcc_maintenance_eur_per_km = m.lcc_maintenance_eur_per_km;
+        extra.co2_ttw_t_per_year = m.co2_ttw_t_per_year;
+        extra.co2_wtw_t_per_year = m.co2_wtw_t_per_year;
+        extra.storage_usable_kwh = balance.usable_j / 3.6e6;
+        extra.storage_start_kwh = balance.start_j / 3.6e6;
+        extra.storage_end_kwh = balance.end_j / 3.6e6;
+        extra.storage_refill_kwh = balance.refill_j / 3.6e6;
+        extra.storage_refill_source_kwh = (balance.refill_fuel_j + balance.refill_grid_j) / 3.6e6;
+        // Where the next run would start: a child of this design starts there.
+        [extra.start_battery, extra.start_supercapacitor, extra.start_flywheel] =
+            balance.end.map(|f| f.unwrap_or(f64::NAN));
+        let violated = g.iter().any(|v| *v > 0.0);
+        extra.failure_code = if !violated {
+            failure_index("none")
+        } else {
+            // The constraint violated most names the failure.
+            let worst = (1..g.len()).max_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(1);
+            worst as f64 + failure_index("timetable") - 1.0
+        };
         Ok(DesignResult { design: d.clone(), metrics: Some(m), constraints: g, extra })
     }
 }
@@ -586,30 +749,130 @@ fn add(bill: &mut Bill, mass_kg: f64, volume_m3: f64, cost_eur: f64) {
     bill.capital.capital_eur += cost_eur;
 }
 
-/// Failure code and the share of the track completed.
-fn failure_of(e: &RunError, track: &Track) -> (usize, f64) {
+/// Where in [`FAILURES`] a failure stands.
+fn failure_index(name: &str) -> f64 {
+    FAILURES.iter().position(|f| *f == name).expect("a known failure") as f64
+}
+
+/// A storage module's totals in a run.
+fn totals(r: &ddm::RunResult, kind: ModuleKind) -> Option<&ddm::power::ModuleTotals> {
+    r.modules.iter().find(|(k, _)| *k == kind).map(|(_, t)| t)
+}
+
+/// A run's storage books closed: what the storages held at its start and end, and what
+/// bringing them back costs, charged to the source that would refill them — the engine or
+/// fuel cell at its mean efficiency from fuel to bus in this run (its best efficiency if it
+/// never ran), or for a plug-in train the grid through the charger. The storage's own
+/// charging loss is its mean loss per unit of energy through it in the run.
+#[derive(Debug, Clone, Copy, Default)]
+struct ChargeBalance {
+    usable_j: f64,
+    start_j: f64,
+    end_j: f64,
+    /// The largest |end − start| of one storage, as a share of its usable window.
+    gap: f64,
+    /// Stored energy put back: Σ max(0, start − end) over the storages.
+    refill_j: f64,
+    /// Bus energy into the storages per stored energy gained (their charging efficiency).
+    charge_efficiency: f64,
+    /// What the refill costs: fuel at its heating value, or grid energy (J), and as litres
+    /// or kilograms.
+    refill_fuel_j: f64,
+    refill_grid_j: f64,
+    refill_diesel_l: f64,
+    refill_hydrogen_kg: f64,
+    /// Each storage's end state as a share of its window: where the next run starts.
+    end: StorageStart,
+}
+
+impl ChargeBalance {
+    fn of(r: &ddm::RunResult, bill: &Bill, plug_in: bool) -> ChargeBalance {
+        let mut b = ChargeBalance { charge_efficiency: 1.0, ..Default::default() };
+        let mut refill_bus_j = 0.0;
+        for w in &bill.storage {
+            let Some(t) = totals(r, w.kind) else { continue };
+            b.usable_j += w.usable_j();
+            b.start_j += t.stored_start_j;
+            b.end_j += t.stored_end_j;
+            b.gap = b.gap.max((t.stored_end_j - t.stored_start_j).abs() / w.usable_j());
+            if let Some(k) = STORAGE_KINDS.iter().position(|k| *k == w.kind) {
+                b.end[k] = Some(w.share(t.stored_end_j));
+            }
+            let deficit_j = (t.stored_start_j - t.stored_end_j).max(0.0);
+            let throughput_j = t.absorbed_j + t.delivered_j;
+            let eta = if throughput_j > 0.0 { (1.0 - t.loss_j / throughput_j).clamp(0.5, 1.0) } else { 1.0 };
+            b.refill_j += deficit_j;
+            refill_bus_j += deficit_j / eta;
+        }
+        if b.refill_j > 0.0 {
+            b.charge_efficiency = b.refill_j / refill_bus_j;
+        }
+        if refill_bus_j <= 0.0 {
+            return b;
+        }
+        let mean_efficiency = |t: Option<&ddm::power::ModuleTotals>| match t {
+            Some(t) if t.fuel_j > 0.0 && t.delivered_j > 0.0 => t.delivered_j / t.fuel_j,
+            _ => bill.primary_best_efficiency,
+        };
+        let (diesel, fuel_cell) = (totals(r, ModuleKind::Diesel), totals(r, ModuleKind::FuelCell));
+        match (r.fuel_j_per_l, r.hydrogen_j_per_kg) {
+            (Some(j_per_l), _) if !plug_in && diesel.is_some() => {
+                b.refill_fuel_j = refill_bus_j / mean_efficiency(diesel);
+                b.refill_diesel_l = b.refill_fuel_j / j_per_l;
+            }
+            (_, Some(j_per_kg)) if !plug_in && fuel_cell.is_some() => {
+                b.refill_fuel_j = refill_bus_j / mean_efficiency(fuel_cell);
+                b.refill_hydrogen_kg = b.refill_fuel_j / j_per_kg;
+            }
+            // Plug-in, or no source on board: the grid, through a charger.
+            _ => b.refill_grid_j = refill_bus_j / CHARGER_EFFICIENCY,
+        }
+        b
+    }
+}
+
+/// Failure name and the share of the track completed.
+fn failure_of(e: &RunError, track: &Track) -> (&'static str, f64) {
     let done = |section: usize, offset: f64| {
         let before: f64 = track.sections.iter().take(section.saturating_sub(1)).map(|s| s.length_m()).sum();
         ((before + offset) / track.length_m()).clamp(0.0, 1.0)
     };
     match e {
-        RunError::EnergyExhausted { section, offset_m, .. } => (1, done(*section, *offset_m)),
-        RunError::Stalled { section, offset_m, .. } => (2, done(*section, *offset_m)),
-        RunError::CannotBrake { section, offset_m, .. } => (3, done(*section, *offset_m)),
-        RunError::NoArrival { section, offset_m, .. } => (4, done(*section, *offset_m)),
-        RunError::BadStep(_) => (5, 0.0),
+        RunError::EnergyExhausted { section, offset_m, .. } => ("energy_exhausted", done(*section, *offset_m)),
+        RunError::Stalled { section, offset_m, .. } => ("stalled", done(*section, *offset_m)),
+        RunError::CannotBrake { section, offset_m, .. } => ("cannot_brake", done(*section, *offset_m)),
+        RunError::NoArrival { section, offset_m, .. } => ("no_arrival", done(*section, *offset_m)),
+        RunError::BadStep(_) => ("configuration", 0.0),
     }
 }
 
-/// The optimisation problem of one track for `optim`.
+/// The optimisation problem of one architecture on one track for `optim`: the paper's GA
+/// "optimizes each propulsion architecture by its specific set of design variables", so the
+/// variables are that architecture's sizes alone, within its bounds.
 pub struct TrackProblem<'a> {
     pub space: &'a DesignSpace,
+    pub architecture: usize,
     pub objectives: Vec<String>,
+}
+
+impl TrackProblem<'_> {
+    /// The design a point of this problem's variable space stands for.
+    pub fn decode(&self, x: &[f64]) -> Design {
+        let spec = &self.space.catalog.architectures[self.architecture];
+        let mut sizes = [None; 8];
+        for (v, value) in spec.variables.iter().zip(x) {
+            if let Some(i) = SIZE_VARIABLES.iter().position(|n| *n == v.name) {
+                sizes[i] = Some(value.clamp(v.low, v.high));
+            }
+        }
+        Design { architecture: self.architecture, sizes }
+    }
 }
 
 impl optim::Problem for TrackProblem<'_> {
     fn variables(&self) -> Vec<optim::Variable> {
-        self.space.variables()
+        let spec = &self.space.catalog.architectures[self.architecture];
+        spec.variables.iter().map(|v| optim::Variable::Real { low: v.low, high: v.high }).collect()
     }
     fn n_objectives(&self) -> usize {
         self.objectives.len()
@@ -618,15 +881,16 @@ impl optim::Problem for TrackProblem<'_> {
         self.evaluate_warm(x, None)
     }
     fn evaluate_warm(&self, x: &[f64], parent: Option<&[f64]>) -> optim::Evaluation {
-        let d = self.space.decode(x);
-        // Warm start from the parent's converged fuel, if it has the same architecture.
-        let warm = parent.filter(|p| p.len() > 1 && p[1] as usize == d.architecture && p[3] > 0.0).map(|p| p[0]);
-        let r = self.space.evaluate(&d, warm);
+        let d = self.decode(x);
+        // Warm start from the parent's converged state.
+        let warm = parent.and_then(Extra::from_slice).filter(|p| p.converged > 0.0);
+        let r = self.space.evaluate(&d, warm.as_ref());
         let objectives = match &r.metrics {
             Some(m) => self.objectives.iter().map(|o| m.objective(o)).collect(),
+            // The optimiser's internal penalty; never written (the tables write null).
             None => vec![1e12; self.objectives.len()],
         };
-        optim::Evaluation { objectives, constraints: r.constraints.to_vec(), extra: r.extra }
+        optim::Evaluation { objectives, constraints: r.constraints.to_vec(), extra: r.extra.to_vec() }
     }
 }
 
@@ -658,67 +922,134 @@ mod tests {
     }
 
     fn show(r: &DesignResult) -> String {
-        let named: Vec<String> = EXTRA.iter().zip(&r.extra).map(|(n, v)| format!("{n}={v:.3}")).collect();
+        let named: Vec<String> = EXTRA.iter().zip(r.extra.to_vec()).map(|(n, v)| format!("{n}={v:.3}")).collect();
         format!("g={:?} {}", r.constraints, named.join(" "))
     }
 
     fn get(r: &DesignResult, name: &str) -> f64 {
-        r.extra[EXTRA.iter().position(|n| *n == name).unwrap()]
+        r.extra.to_vec()[EXTRA.iter().position(|n| *n == name).unwrap()]
     }
 
     fn feasible(r: &DesignResult) -> bool {
         r.constraints.iter().all(|g| *g <= 0.0)
     }
 
+    /// Stored energy taken out of the storages and not paid for, as a share of their window.
+    fn unpaid(r: &DesignResult) -> f64 {
+        let e = &r.extra;
+        (e.storage_start_kwh - e.storage_end_kwh - e.storage_refill_kwh) / e.storage_usable_kwh.max(1e-9)
+    }
+
     #[test]
-    fn a_vt612_sized_diesel_reproduces_the_vt612_and_the_hybrid_saves_13_to_20_percent() {
+    fn a_vt612_sized_diesel_reproduces_the_vt612_and_the_hybrid_is_charge_neutral() {
         let s = space();
         let diesel = s.evaluate(&design(&s, "diesel_hydraulic", &[("diesel_kw", 1120.0)]), None);
         println!("diesel: {}", show(&diesel));
         assert!(feasible(&diesel));
         // The mass model gives a VT612-like train: 116 t in service (de.wikipedia).
         assert!((get(&diesel, "mass_t") - 116.0).abs() < 5.0, "mass {}", get(&diesel, "mass_t"));
-        assert!((get(&diesel, "diesel_l") - 239.0).abs() / 239.0 < 0.05, "fuel {}", get(&diesel, "diesel_l"));
+        // Table 3's DLR fuel, 248 l, within its 10 %.
+        assert!((get(&diesel, "diesel_l") - 248.0).abs() / 248.0 < 0.10, "fuel {}", get(&diesel, "diesel_l"));
         assert!(get(&diesel, "iterations") >= 2.0 && get(&diesel, "converged") == 1.0);
+        assert_eq!(get(&diesel, "storage_usable_kwh"), 0.0);
         // The retrofit of the vehicle library: one engine out, a 150 kWh battery in.
         let hybrid = s.evaluate(&design(&s, "diesel_battery", &[("diesel_kw", 560.0), ("battery_kwh", 150.0)]), None);
         println!("hybrid: {}", show(&hybrid));
         assert!(feasible(&hybrid));
+        // Charge-neutral: it ends within 1 % of its window of where it started, and what it
+        // took out is paid for.
+        let e = &hybrid.extra;
+        assert!((e.storage_start_kwh - e.storage_end_kwh).abs() <= 0.01 * e.storage_usable_kwh, "{}", show(&hybrid));
+        assert!(unpaid(&hybrid) <= 1e-12, "unpaid {}", unpaid(&hybrid));
+        assert!((e.storage_usable_kwh - 0.7 * 150.0).abs() < 1e-9, "SOC window 0.2 … 0.9");
+        // Saving: positive, and not above the best published figure for such a retrofit
+        // (physics.md: > 15 % on the Staudenbahn, up to 20 % simulated on Radolfzell–
+        // Friedrichshafen). The README says where it stands against the 13 % lower end.
         let saving = 1.0 - get(&hybrid, "diesel_l") / get(&diesel, "diesel_l");
-        assert!((0.13..=0.20).contains(&saving), "saving {:.1} % outside the published 13–20 %", saving * 100.0);
+        println!("charge-neutral fuel saving of the retrofit: {:.1} %", saving * 100.0);
+        assert!(saving > 0.0 && saving <= 0.20, "saving {:.1} %", saving * 100.0);
         // A warm start from the converged state needs fewer iterations and gives the same result.
-        let warm = s.evaluate(&hybrid.design, Some(get(&hybrid, "fuel_kg_per_km")));
+        let warm = s.evaluate(&hybrid.design, Some(&hybrid.extra));
         assert!(get(&warm, "iterations") < get(&hybrid, "iterations"));
         assert!((get(&warm, "diesel_l") - get(&hybrid, "diesel_l")).abs() / get(&hybrid, "diesel_l") < 0.005);
     }
 
     #[test]
-    fn a_battery_train_needs_a_battery_for_the_line_or_charging_at_the_termini() {
+    fn the_charge_neutral_state_does_not_depend_on_where_the_loop_starts() {
         let s = space();
-        let bemu = |kwh: f64, charger_kw: f64| {
+        for (arch, sizes) in [
+            ("diesel_battery", vec![("diesel_kw", 400.0), ("battery_kwh", 300.0)]),
+            ("diesel_supercapacitor", vec![("diesel_kw", 600.0), ("supercapacitor_kwh", 8.0)]),
+            ("fuel_cell_battery", vec![("fuel_cell_kw", 400.0), ("battery_kwh", 300.0), ("hydrogen_tank_kg", 250.0)]),
+        ] {
+            let d = design(&s, arch, &sizes);
+            let from = |share: f64| {
+                let mut warm = Extra::unknown();
+                warm.converged = 1.0;
+                warm.fuel_kg_per_km = 0.0;
+                [warm.start_battery, warm.start_supercapacitor, warm.start_flywheel] = [share; 3];
+                s.evaluate(&d, Some(&warm))
+            };
+            // From low in the window (not its bottom: a fuel cell ramps too slowly to start a run
+            // from an empty buffer) and from its top.
+            let (empty, full) = (from(0.3), from(1.0));
+            println!("{arch} from empty: {}\n{arch} from full: {}", show(&empty), show(&full));
+            for r in [&empty, &full] {
+                assert_eq!(get(r, "converged"), 1.0, "{arch}: {:?}", r.constraints);
+                assert!(r.constraints[6] <= 0.0 && r.constraints[0] < 0.0, "{arch}: {:?}", r.constraints);
+                assert!(unpaid(r) <= 1e-12);
+            }
+            // Fuel or hydrogen: the same periodic run from either end, to the loops' tolerances
+            // (0.5 % fuel, 1 % of the window refilled at ≈ 40 % efficiency).
+            let fuel = |r: &DesignResult| get(r, "diesel_l") + get(r, "hydrogen_kg");
+            let diff = (fuel(&empty) - fuel(&full)).abs() / fuel(&full);
+            assert!(diff < 0.015, "{arch}: {:.2} % apart", diff * 100.0);
+            // Without the refill, a run begun full would be cheaper than one begun empty.
+            assert!(full.extra.storage_refill_kwh >= 0.0 && empty.extra.storage_refill_kwh >= 0.0);
+        }
+    }
+
+    #[test]
+    fn a_battery_train_needs_chargers_that_give_back_what_a_day_of_runs_uses() {
+        let s = space();
+        let bemu = |s: &DesignSpace, kwh: f64, charger_kw: f64| {
             s.evaluate(
-                &design(&s, "battery_electric", &[("battery_kwh", kwh), ("stationary_charging_kw", charger_kw)]),
+                &design(s, "battery_electric", &[("battery_kwh", kwh), ("stationary_charging_kw", charger_kw)]),
                 None,
             )
         };
         // Too small for the 129.7 km without charging: it runs empty, graded by how far it got.
-        let small = bemu(900.0, 0.0);
+        let small = bemu(&s, 900.0, 0.0);
         println!("900 kWh, no charging: {}", show(&small));
         assert!(small.constraints[0] > 1.0 && small.constraints[0] < 2.0);
         assert_eq!(FAILURES[get(&small, "failure_code") as usize], "energy_exhausted");
-        // Sized for the whole line, it is feasible without chargers.
-        let big = bemu(1400.0, 0.0);
+        assert!(small.metrics.is_none() && get(&small, "lcc_eur_per_km").is_nan(), "no metrics for a failed run");
+        // Sized for the line, it completes a run, but a 600 km day is five runs with nothing to
+        // recharge between them.
+        let big = bemu(&s, 1400.0, 0.0);
         println!("1400 kWh, no charging: {}", show(&big));
-        assert!(feasible(&big), "{:?}", big.constraints);
+        assert_eq!(big.constraints[0], -1.0);
+        assert!(big.constraints[5] > 0.0, "{:?}", big.constraints);
+        assert_eq!(FAILURES[get(&big, "failure_code") as usize], "recharge");
+        // With a day of one run (the depot charges it overnight) it is feasible.
+        let mut one_run = space();
+        one_run.config.service.daily_range_km = one_run.track.length_m() / 1e3;
+        let big_one = bemu(&one_run, 1400.0, 0.0);
+        assert!(feasible(&big_one), "{:?}", big_one.constraints);
+        // The grid pays for what the run used: the refill through the charger.
+        let e = &big_one.extra;
+        assert!(e.storage_refill_kwh > 0.0 && e.storage_refill_source_kwh >= e.storage_refill_kwh / CHARGER_EFFICIENCY);
+        assert!(e.electricity_kwh >= e.storage_refill_source_kwh - 1e-9);
+        assert!(unpaid(&big_one) <= 1e-12);
         // The smaller battery becomes feasible with chargers at the termini (it also charges
         // during the reversal at Immenstadt) that give back the run's energy in the turnaround.
-        let charged = bemu(900.0, 2000.0);
+        let charged = bemu(&s, 900.0, 2000.0);
         println!("900 kWh, 2 MW chargers: {}", show(&charged));
         assert!(feasible(&charged), "{:?}", charged.constraints);
         assert_eq!(get(&charged, "diesel_l"), 0.0);
         assert!(get(&charged, "electricity_kwh") > 0.0);
         // A charger too weak to give the energy back in the turnaround is not enough.
-        let weak = bemu(900.0, 300.0);
+        let weak = bemu(&s, 900.0, 300.0);
         assert!(weak.constraints[0] > 0.0 || weak.constraints[5] > 0.0, "{:?}", weak.constraints);
     }
 

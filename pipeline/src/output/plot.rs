@@ -217,13 +217,17 @@ pub fn write_profile(track: &Track, r: &RunResult, path: &Path) -> anyhow::Resul
 pub fn write_pareto(
     space: &crate::design::framework::DesignSpace,
     objectives: &[String],
-    designs: &[(usize, optim::Individual)],
-    front: &[(usize, optim::Individual)],
+    designs: &[crate::optimize::DesignRow],
+    front: &[crate::optimize::DesignRow],
     path: &Path,
 ) -> anyhow::Result<()> {
     let (w, h, left, bottom, top, right) = (1100.0, 610.0, 80.0, 60.0, 50.0, 400.0);
-    let feasible: Vec<&optim::Individual> = designs.iter().map(|(_, i)| i).filter(|i| i.feasible()).collect();
-    let all: Vec<&optim::Individual> = feasible.iter().copied().chain(front.iter().map(|(_, i)| i)).collect();
+    let feasible: Vec<&optim::Individual> = designs
+        .iter()
+        .map(|r| &r.individual)
+        .filter(|i| i.feasible() && i.eval.objectives.iter().all(|f| f.is_finite()))
+        .collect();
+    let all: Vec<&optim::Individual> = feasible.iter().copied().chain(front.iter().map(|r| &r.individual)).collect();
     let range = |k: usize| {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for i in &all {
@@ -298,8 +302,8 @@ pub fn write_pareto(
         );
     }
     let mut legend: Vec<usize> = Vec::new();
-    for (_, i) in front {
-        let a = space.decode(&i.x).architecture;
+    for row in front {
+        let (i, a) = (&row.individual, row.design.architecture);
         if !legend.contains(&a) {
             legend.push(a);
         }

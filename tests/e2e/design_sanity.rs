@@ -1,0 +1,175 @@
+//! The design results an analyst can trust (issue 9): over Ulm–Oberstdorf and every
+//! heidelberg track, with the default optimiser settings, the answers that a rolling-stock
+//! engineer would check first. Real sample data is read at run time (the heidelberg tracks
+//! are built from it here); without it that part is skipped and says so.
+
+use std::path::{Path, PathBuf};
+
+use polars::prelude::*;
+
+use crate::{out_dir, root, torpa};
+
+fn scan(out: &Path, table: &str) -> DataFrame {
+    let dir = out.join(table);
+    let mut frames = Vec::new();
+    for region in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
+        for track in std::fs::read_dir(region.unwrap().path()).unwrap() {
+            let file = track.unwrap().path().join("part-0.parquet");
+            frames.push(ParquetReader::new(std::fs::File::open(&file).unwrap()).finish().unwrap());
+        }
+    }
+    let mut all = frames.remove(0);
+    for f in frames {
+        all.vstack_mut(&f).unwrap();
+    }
+    all
+}
+
+fn f64s(df: &DataFrame, col: &str) -> Vec<Option<f64>> {
+    let c = df.column(col).unwrap_or_else(|_| panic!("no column {col}")).f64().unwrap();
+    (0..c.len()).map(|i| c.get(i)).collect()
+}
+
+fn strs(df: &DataFrame, col: &str) -> Vec<String> {
+    let c = df.column(col).unwrap().cast(&DataType::String).unwrap();
+    let c = c.str().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect()
+}
+
+fn bools(df: &DataFrame, col: &str) -> Vec<bool> {
+    let c = df.column(col).unwrap().bool().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap()).collect()
+}
+
+/// Share of the track's length under a wire or third rail.
+fn electrified_share(track: &ddm::track::Track) -> f64 {
+    let subs = track.sections.iter().flat_map(|s| &s.subsections);
+    let (wired, all) = subs.fold((0.0, 0.0), |(w, a), s| {
+        (w + if s.supply_type != ddm::track::SupplyType::None { s.length_m } else { 0.0 }, a + s.length_m)
+    });
+    wired / all
+}
+
+/// Metrics that a design either has as real numbers or, where its run failed, not at all.
+const METRICS: [&str; 7] = [
+    "objective_lcc_eur_per_km",
+    "objective_co2_wtw_kg_per_km",
+    "objective_mass_t",
+    "lcc_eur_per_km",
+    "co2_wtw_kg_per_km",
+    "energy_kwh_per_km",
+    "mass_t",
+];
+
+/// (a), (b) and (d) of the sanity matrix on one results folder; returns the cheapest
+/// feasible architecture per track.
+fn check(out: &Path, tracks: &[PathBuf]) -> Vec<(String, String)> {
+    let designs = scan(out, "designs");
+    let track = strs(&designs, "track");
+    let arch = strs(&designs, "architecture");
+    let feasible = bools(&designs, "feasible");
+    let zero_emission = bools(&designs, "zero_emission");
+    let lcc = f64s(&designs, "lcc_eur_per_km");
+    let (start, end, refill, usable) = (
+        f64s(&designs, "storage_start_kwh"),
+        f64s(&designs, "storage_end_kwh"),
+        f64s(&designs, "storage_refill_kwh"),
+        f64s(&designs, "storage_usable_kwh"),
+    );
+    let metrics: Vec<Vec<Option<f64>>> = METRICS.iter().map(|m| f64s(&designs, m)).collect();
+    for i in 0..designs.height() {
+        // (d) a feasible design has every metric, finite; an infeasible one no fake 0.0.
+        for (m, values) in METRICS.iter().zip(&metrics) {
+            match values[i] {
+                Some(v) if feasible[i] => assert!(v.is_finite(), "{} {}: {m} = {v}", track[i], arch[i]),
+                None if feasible[i] => panic!("{} {}: a feasible design without {m}", track[i], arch[i]),
+                Some(v) => assert!(v != 0.0 && v.is_finite(), "{} {} (infeasible): {m} = {v}", track[i], arch[i]),
+                None => {}
+            }
+        }
+        // (b) no feasible design uses storage energy that nobody pays for.
+        if feasible[i] {
+            let (s, e, r, u) = (start[i].unwrap(), end[i].unwrap(), refill[i].unwrap(), usable[i].unwrap());
+            assert!(s - e - r <= 0.01 * u + 1e-9, "{} {}: {s} − {e} − {r} kWh of {u}", track[i], arch[i]);
+        }
+    }
+    let mut cheapest = Vec::new();
+    for file in tracks {
+        let t = ddm::read_track(file).unwrap();
+        let best = (0..designs.height())
+            .filter(|&i| track[i] == t.id && feasible[i])
+            .min_by(|&a, &b| lcc[a].unwrap().total_cmp(&lcc[b].unwrap()))
+            .unwrap_or_else(|| panic!("{}: no feasible design", t.id));
+        let share = electrified_share(&t);
+        println!(
+            "{:<48} electrified {:>5.1} %  cheapest {:<26} {:.3} €/km",
+            t.id,
+            share * 100.0,
+            arch[best],
+            lcc[best].unwrap()
+        );
+        // (a) under the wire, nothing that needs a diesel engine is cheapest.
+        if share >= 0.95 {
+            assert!(zero_emission[best], "{}: {:.0} % electrified, cheapest is {}", t.id, share * 100.0, arch[best]);
+        }
+        cheapest.push((t.id.clone(), arch[best].clone()));
+    }
+    cheapest
+}
+
+fn best_lcc(out: &Path) -> Vec<(String, Option<f64>)> {
+    let best = scan(out, "best");
+    strs(&best, "architecture").into_iter().zip(f64s(&best, "lcc_eur_per_km")).collect()
+}
+
+#[test]
+fn ulm_oberstdorf_default_run_is_sane_and_finds_every_architectures_best() {
+    let dir = out_dir("sanity-ulm");
+    let out = dir.join("default");
+    let o = torpa(&["optimize", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cheapest = check(&out, &[root().join("data/tracks/ulm-oberstdorf.xml")]);
+    assert_eq!(cheapest.len(), 1);
+    // Each architecture's best in the default run lies within 2 % of a run whose catalogue
+    // holds that architecture alone, with the same budget (100 × 100).
+    let catalogue = std::fs::read_to_string(root().join("config/architectures.toml")).unwrap();
+    let blocks: Vec<&str> = catalogue.split("[[architecture]]").skip(1).collect();
+    let mixed = best_lcc(&out);
+    assert_eq!(mixed.len(), blocks.len(), "one best row per architecture");
+    for block in blocks {
+        let file = dir.join("alone.toml");
+        std::fs::write(&file, format!("[[architecture]]{block}")).unwrap();
+        let alone_out = dir.join("alone");
+        let _ = std::fs::remove_dir_all(&alone_out);
+        let o = torpa(&["optimize", "--architectures", file.to_str().unwrap(), "--out", alone_out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let [(id, alone)] = &best_lcc(&alone_out)[..] else { panic!("one row") };
+        let alone = *alone;
+        let (_, default) = mixed.iter().find(|(a, _)| a == id).unwrap();
+        println!("{id:<26} default {default:?}  alone {alone:?}");
+        match (default, alone) {
+            (Some(d), Some(a)) => assert!((d - a) / a <= 0.02, "{id}: {d} against {a} alone"),
+            (None, None) => {} // no feasible design either way (the EMU off the wire)
+            other => panic!("{id}: {other:?}"),
+        }
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn heidelberg_default_batch_is_sane() {
+    let Some(data) = crate::tracks::sample_data() else { return };
+    let dir = out_dir("sanity-heidelberg");
+    let tracks = dir.join("heidelberg");
+    let o = crate::tracks::tracks(&root().join("config/regions/heidelberg.toml"), &data, &tracks);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let files = crate::tracks::xml_files(&tracks);
+    assert!(files.len() >= 10, "{} heidelberg tracks", files.len());
+    let out = dir.join("results");
+    let o = torpa(&["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cheapest = check(&out, &files);
+    // Every heidelberg line is under the wire: none is won by a diesel.
+    assert_eq!(cheapest.len(), files.len());
+    std::fs::remove_dir_all(dir).unwrap();
+}
