@@ -1,6 +1,8 @@
 //! One track optimised whole: Ulm Hbf – Oberstdorf, population 100 × 100 generations, every
 //! design converged in the inner loop (≈ 10,000 designs). Target ≤ 30 s on this machine.
 //! Under `cargo test` (no `--bench` flag) it runs a tiny problem once, as a smoke test.
+//! `TORPA_BENCH_BIN=PATH` measures another build of `torpa` (an earlier commit's) through the
+//! same harness, for before/after comparisons in one session.
 
 use std::process::Command;
 
@@ -16,7 +18,8 @@ fn bench(c: &mut Criterion) {
     group.bench_function(format!("ulm_oberstdorf/{population}x{generations}"), |b| {
         b.iter(|| {
             let _ = std::fs::remove_dir_all(&out);
-            let o = Command::new(env!("CARGO_BIN_EXE_torpa"))
+            let bin = std::env::var_os("TORPA_BENCH_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_torpa").into());
+            let o = Command::new(bin)
                 .args([
                     "optimize",
                     "--out",
