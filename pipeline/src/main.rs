@@ -7,9 +7,14 @@
 //!
 //! What it is not: the simulation itself lives in the `ddm` crate; this crate reads inputs,
 //! calls it, and writes outputs (Parquet through polars, SVG by hand).
+//!
+//! Exit codes (README "Exit codes"): 0 all done; 3 some tracks or lines failed for reasons of
+//! their data, each recorded (`errors/`, `report.md`), the others done; 1 an error that stopped
+//! the run (bad invocation, unreadable inputs, a failed write); 101 a crash (a panic).
 
 mod design;
 mod etl;
+mod exit;
 mod optimize;
 mod output;
 mod simulate;
@@ -28,8 +33,25 @@ pub const DEFAULT_VEHICLE_NAME: &str = "config/vehicles/vt612.toml (embedded)";
 #[derive(Parser)]
 #[command(name = "torpa", version, about = "Toolbox for Optimal Railway Propulsion Architectures")]
 struct Cli {
+    /// Warnings and errors only.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// More detail: -v debug, -vv trace. Without -q/-v the level comes from TORPA_LOG, else
+    /// RUST_LOG (tracing's filter syntax, e.g. `torpa=debug`), else info.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Log format on standard error: `text` (colours only on a terminal, and never with
+    /// NO_COLOR) or `json` (one object a line, for log collectors in a cluster).
+    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Text)]
+    log_format: LogFormat,
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
 }
 
 #[derive(Subcommand)]
@@ -69,8 +91,19 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    init_logging();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version print and exit 0; a bad invocation is an error (1).
+        Err(e) => {
+            let code = if e.use_stderr() { exit::ERROR } else { exit::OK };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    if let Err(e) = init_logging(&cli) {
+        eprintln!("torpa: error: {e:#}");
+        return ExitCode::from(exit::ERROR);
+    }
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),
@@ -81,17 +114,52 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<exit::PartialFailure>().is_some() => {
+            eprintln!("torpa: {e:#}");
+            ExitCode::from(exit::PARTIAL)
+        }
         Err(e) => {
             eprintln!("torpa: error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(exit::ERROR)
         }
     }
 }
 
-fn init_logging() {
+/// The log filter: -q/-v when given, else TORPA_LOG, else RUST_LOG, else info. A filter that
+/// does not parse is an error naming the variable, never a silent fallback.
+fn log_filter(quiet: bool, verbose: u8) -> anyhow::Result<tracing_subscriber::EnvFilter> {
     use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_env("TORPA_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).init();
+    let level = match (quiet, verbose) {
+        (true, _) => Some("warn"),
+        (false, 0) => None,
+        (false, 1) => Some("debug"),
+        (false, _) => Some("trace"),
+    };
+    if let Some(level) = level {
+        return Ok(EnvFilter::new(level));
+    }
+    for var in ["TORPA_LOG", "RUST_LOG"] {
+        if let Some(value) = std::env::var_os(var) {
+            let value = value.to_string_lossy();
+            return EnvFilter::builder().parse(value.as_ref()).map_err(|e| {
+                anyhow::anyhow!("{var}={value:?} is not a log filter ({e}): expected e.g. info, warn or torpa=debug")
+            });
+        }
+    }
+    Ok(EnvFilter::new("info"))
+}
+
+fn init_logging(cli: &Cli) -> anyhow::Result<()> {
+    use std::io::IsTerminal;
+    let filter = log_filter(cli.quiet, cli.verbose)?;
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    let ansi = std::io::stderr().is_terminal() && !no_color;
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false);
+    match cli.log_format {
+        LogFormat::Text => builder.with_ansi(ansi).init(),
+        LogFormat::Json => builder.json().with_ansi(false).init(),
+    }
+    Ok(())
 }
 
 fn run_tracks(
@@ -111,6 +179,15 @@ fn run_tracks(
         tracing::debug!("skipped: {s}");
     }
     tracing::info!(region = %r.name, tracks = report.tracks.len(), failed = report.failed.len(), skipped = report.skipped.len(), out = %out.display(), "tracks built");
+    if !report.failed.is_empty() {
+        return Err(exit::PartialFailure {
+            failed: report.failed.len(),
+            total: report.failed.len() + report.tracks.len(),
+            what: "lines",
+            recorded: format!("see {}", out.join("report.md").display()),
+        }
+        .into());
+    }
     Ok(())
 }
 

@@ -21,17 +21,30 @@ use crate::design::framework::{
     CONSTRAINTS, Design, DesignSpace, EXTRA, Extra, FAILURES, INTERNAL_EXTRA, SIZE_VARIABLES, TrackProblem,
 };
 
+/// The default catalogues and design settings, embedded so that `torpa` runs from any folder
+/// and in a container without a checkout: (file name, text).
+const DEFAULT_CONFIG: [(&str, &str); 3] = [
+    ("architectures.toml", include_str!("../../config/architectures.toml")),
+    ("components.toml", include_str!("../../config/components.toml")),
+    ("design.toml", include_str!("../../config/design.toml")),
+];
+
 #[derive(clap::Args, Clone)]
 pub struct Settings {
-    /// Architecture catalogue.
-    #[arg(long, default_value = "config/architectures.toml")]
-    architectures: PathBuf,
-    /// Component catalogue.
-    #[arg(long, default_value = "config/components.toml")]
-    components: PathBuf,
-    /// Design framework settings (train body, mass model, service, limits, optimiser).
-    #[arg(long, default_value = "config/design.toml")]
-    design: PathBuf,
+    /// Folder with architectures.toml, components.toml and design.toml (each optional: what
+    /// is missing there is the embedded default, the repository's config/).
+    #[arg(long)]
+    config_dir: Option<PathBuf>,
+    /// Architecture catalogue (default: --config-dir's, else the embedded config/architectures.toml).
+    #[arg(long)]
+    architectures: Option<PathBuf>,
+    /// Component catalogue (default: --config-dir's, else the embedded config/components.toml).
+    #[arg(long)]
+    components: Option<PathBuf>,
+    /// Design framework settings: train body, mass model, service, limits, optimiser (default:
+    /// --config-dir's, else the embedded config/design.toml).
+    #[arg(long)]
+    design: Option<PathBuf>,
     /// Override the population size of config/design.toml (the whole run's: shared out
     /// among the architectures, at least 8 each).
     #[arg(long)]
@@ -65,7 +78,9 @@ pub struct BatchArgs {
     tracks: PathBuf,
     #[arg(long, default_value = "out/results")]
     out: PathBuf,
-    /// Run only shard i of n (0 ≤ i < n): tracks whose index modulo n is i.
+    /// Run only shard i of n (0 ≤ i < n). Tracks are dealt to shards by estimated cost
+    /// (length × stops), longest first, each to the least loaded shard: deterministic, the
+    /// same in every shard's process.
     #[arg(long)]
     shard: Option<String>,
     /// Number of shards when the index comes from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID.
@@ -85,8 +100,33 @@ struct Inputs {
 }
 
 impl Settings {
+    /// The text of one configuration file and the name errors give it: the flag's file, else
+    /// `--config-dir`'s, else the embedded default.
+    fn config_file(&self, flag: Option<&PathBuf>, file: &str) -> anyhow::Result<(String, String)> {
+        let path = flag.cloned().or_else(|| self.config_dir.as_ref().map(|d| d.join(file)).filter(|p| p.exists()));
+        match path {
+            Some(p) => Ok((
+                std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?,
+                p.display().to_string(),
+            )),
+            None => {
+                let (_, text) = DEFAULT_CONFIG.iter().find(|(name, _)| *name == file).expect("an embedded file");
+                Ok((text.to_string(), format!("config/{file} (embedded)")))
+            }
+        }
+    }
+
     fn inputs(&self) -> anyhow::Result<Inputs> {
-        let mut config = DesignConfig::load(&self.design)?;
+        if let Some(d) = &self.config_dir
+            && !d.is_dir()
+        {
+            bail!("--config-dir {}: not a folder", d.display());
+        }
+        let (architectures, architectures_name) =
+            self.config_file(self.architectures.as_ref(), "architectures.toml")?;
+        let (components, components_name) = self.config_file(self.components.as_ref(), "components.toml")?;
+        let (design, design_name) = self.config_file(self.design.as_ref(), "design.toml")?;
+        let mut config = DesignConfig::parse(&design, &design_name)?;
         if let Some(p) = self.population {
             config.optimizer.population = p;
         }
@@ -97,16 +137,16 @@ impl Settings {
             config.optimizer.seed = s;
         }
         let mut config_bytes = Vec::new();
-        for p in [&self.architectures, &self.components, &self.design] {
-            config_bytes.extend(std::fs::read(p).with_context(|| format!("reading {}", p.display()))?);
+        for text in [&architectures, &components, &design] {
+            config_bytes.extend(text.as_bytes());
         }
         config_bytes.extend(
             format!("{}/{}/{}", config.optimizer.population, config.optimizer.generations, config.optimizer.seed)
                 .as_bytes(),
         );
         Ok(Inputs {
-            catalog: ArchitectureCatalog::load(&self.architectures)?,
-            components: ComponentCatalog::load(&self.components)?,
+            catalog: ArchitectureCatalog::parse(&architectures, &architectures_name)?,
+            components: ComponentCatalog::parse(&components, Path::new(&components_name))?,
             config,
             config_bytes,
         })
@@ -133,7 +173,7 @@ pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
         Some(p) => (p.display().to_string(), std::fs::read(p).with_context(|| format!("reading {}", p.display()))?),
         None => (crate::DEFAULT_TRACK_NAME.to_string(), crate::DEFAULT_TRACK.as_bytes().to_vec()),
     };
-    let outcome = optimize_track(&name, &bytes, &args.region, &inputs, &args.out, false)?;
+    let outcome = optimize_track(&name, &bytes, &args.region, &inputs, &args.out, false, true)?;
     tracing::info!(
         track = %outcome.track_id,
         designs = outcome.designs,
@@ -160,43 +200,123 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .collect();
     files.sort();
     let (shard, shards) = shard_of(args.shard.as_deref(), args.shards)?;
-    let mine: Vec<PathBuf> =
-        files.into_iter().enumerate().filter(|(i, _)| i % shards == shard).map(|(_, p)| p).collect();
+    let mine = shard_files(&files, shard, shards);
     tracing::info!(region = %region, tracks = mine.len(), shard, shards, "batch");
+    let started = Instant::now();
     let bar = indicatif::ProgressBar::new(mine.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} tracks, {elapsed} (eta {eta}) {msg}")
             .expect("valid template"),
     );
+    // Each track is logged when it finishes, not when the shard does.
     let results: Vec<(PathBuf, anyhow::Result<Outcome>)> = mine
         .par_iter()
         .map(|p| {
             let r = (|| {
                 let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-                optimize_track(&p.display().to_string(), &bytes, &region, &inputs, &args.out, true)
+                optimize_track(&p.display().to_string(), &bytes, &region, &inputs, &args.out, true, false)
             })();
+            bar.suspend(|| match &r {
+                Ok(o) if o.skipped => tracing::info!(track = %o.track_id, "unchanged inputs, skipped"),
+                Ok(o) => tracing::info!(
+                    track = %o.track_id,
+                    designs = o.designs,
+                    pareto = o.pareto,
+                    seconds = format!("{:.1}", o.seconds),
+                    "optimised"
+                ),
+                Err(e) => tracing::warn!(track = %p.display(), "failed: {e:#}"),
+            });
             bar.inc(1);
             (p.clone(), r)
         })
         .collect();
     bar.finish_and_clear();
-    let mut failed = 0;
+    let (mut done, mut skipped, mut failed) = (0, 0, 0);
     for (p, r) in results {
         let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         match r {
-            Ok(o) if o.skipped => tracing::info!(track = %o.track_id, "unchanged inputs, skipped"),
-            Ok(o) => tracing::info!(track = %o.track_id, designs = o.designs, pareto = o.pareto, "optimised"),
+            Ok(o) if o.skipped => skipped += 1,
+            Ok(_) => done += 1,
             Err(e) => {
                 failed += 1;
-                tracing::warn!(track = %p.display(), "failed: {e:#}");
                 write_error(&args.out, &region, &stem, &p, &format!("{e:#}"))?;
             }
         }
     }
+    tracing::info!(
+        region = %region,
+        shard,
+        shards,
+        optimised = done,
+        skipped,
+        failed,
+        seconds = format!("{:.1}", started.elapsed().as_secs_f64()),
+        "batch done"
+    );
     if failed > 0 {
-        tracing::warn!("{failed} track(s) failed; see {}/errors", args.out.display());
+        return Err(crate::exit::PartialFailure {
+            failed,
+            total: done + skipped + failed,
+            what: "tracks",
+            recorded: format!("see {}", args.out.join("errors").display()),
+        }
+        .into());
     }
     Ok(())
+}
+
+/// A track's estimated optimisation cost: its length × (stops + 1), from the file; a file
+/// that does not read costs its size in bytes (it will fail fast, but must land in a shard
+/// to get its error row).
+fn estimated_cost(path: &Path) -> f64 {
+    match ddm::read_track(path) {
+        Ok(t) => t.length_m() * (t.sections.len() as f64 + 1.0),
+        Err(_) => std::fs::metadata(path).map(|m| m.len() as f64).unwrap_or(0.0),
+    }
+}
+
+/// The files of shard `shard` of `shards`, in file order (see [`assign_shards`]).
+fn shard_files(files: &[PathBuf], shard: usize, shards: usize) -> Vec<PathBuf> {
+    if shards <= 1 {
+        return files.to_vec();
+    }
+    let costs: Vec<f64> = files.iter().map(|p| estimated_cost(p)).collect();
+    let to = assign_shards(&costs, shards);
+    files.iter().zip(to).filter(|(_, s)| *s == shard).map(|(p, _)| p.clone()).collect()
+}
+
+/// The shard of each item: longest first, each to the least loaded shard (ties: the lower
+/// shard, the earlier item) — Graham's LPT rule, within 4/3 of the best makespan, and the same
+/// in every process.
+fn assign_shards(costs: &[f64], shards: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..costs.len()).collect();
+    order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]).then(a.cmp(&b)));
+    let mut load = vec![0.0f64; shards.max(1)];
+    let mut to = vec![0; costs.len()];
+    for i in order {
+        let target = (0..load.len()).min_by(|&a, &b| load[a].total_cmp(&load[b]).then(a.cmp(&b))).unwrap_or(0);
+        load[target] += costs[i];
+        to[i] = target;
+    }
+    to
+}
+
+#[cfg(test)]
+mod tests {
+    use super::assign_shards;
+
+    #[test]
+    fn shards_are_balanced_by_cost_longest_first() {
+        // By hand: 7 → 0, 6 → 1, 5 → 2, 4 → 2 (least loaded, 5), 3 → 1 (6), 2 → 0 (7): 9 each.
+        assert_eq!(assign_shards(&[7.0, 6.0, 5.0, 4.0, 3.0, 2.0], 3), [0, 1, 2, 2, 1, 0]);
+        // A 130 km line gets a shard to itself; index modulo n would have given shard 0 the
+        // long line and two short ones.
+        assert_eq!(assign_shards(&[130.0, 2.6, 2.6, 2.6, 2.6], 2), [0, 1, 1, 1, 1]);
+        // Ties go to the lower shard and the earlier item; one shard takes everything.
+        assert_eq!(assign_shards(&[1.0, 1.0, 1.0], 2), [0, 1, 0]);
+        assert_eq!(assign_shards(&[1.0, 2.0], 1), [0, 0]);
+    }
 }
 
 /// `i/n`, or the index from JOB_COMPLETION_INDEX (Kubernetes) or SLURM_ARRAY_TASK_ID with `--shards n`.
@@ -237,7 +357,9 @@ fn partition(out: &Path, table: &str, region: &str, track: &str) -> PathBuf {
     out.join(table).join(format!("region={region}")).join(format!("track={track}")).join("part-0.parquet")
 }
 
-/// Optimise one track; with `resume`, a track whose input fingerprint is unchanged is skipped.
+/// Optimise one track; with `resume`, a track whose input fingerprint is unchanged is
+/// skipped; with `progress`, its evaluations are shown (a bar on a terminal, else a log line
+/// every tenth of the run).
 fn optimize_track(
     name: &str,
     bytes: &[u8],
@@ -245,6 +367,7 @@ fn optimize_track(
     inputs: &Inputs,
     out: &Path,
     resume: bool,
+    progress: bool,
 ) -> anyhow::Result<Outcome> {
     let text = std::str::from_utf8(bytes).with_context(|| format!("{name}: not UTF-8"))?;
     let track = ddm::track::read_track_str(text, name)?;
@@ -261,7 +384,14 @@ fn optimize_track(
         config: inputs.config.clone(),
     };
     let o = &inputs.config.optimizer;
-    let runs = optimize_architectures(&space, &o.objectives, o.population, o.generations, o.seed);
+    let total = space.catalog.architectures.len()
+        * population_per_architecture(o.population, space.catalog.architectures.len())
+        * (o.generations + 1);
+    let meter = progress.then(|| Progress::new(&space.track.id, total));
+    let runs = optimize_architectures(&space, &o.objectives, o.population, o.generations, o.seed, meter.as_ref());
+    if let Some(m) = meter {
+        m.finish();
+    }
     let evaluations: usize = runs.iter().map(|r| r.evaluations).sum();
     let designs: Vec<DesignRow> = runs.iter().flat_map(|r| r.designs.iter().cloned()).collect();
     let front = non_dominated(runs.iter().flat_map(|r| r.front.iter().cloned()).collect());
@@ -306,6 +436,41 @@ fn optimize_track(
     Ok(Outcome { track_id, designs: designs.len(), pareto: front.len(), seconds, skipped: false })
 }
 
+/// Evaluations done of a track's run: a bar on a terminal (indicatif hides it elsewhere), and
+/// a log line at every tenth, so that a run in a cluster shows it is alive.
+pub struct Progress {
+    track: String,
+    total: usize,
+    done: std::sync::atomic::AtomicUsize,
+    bar: indicatif::ProgressBar,
+}
+
+impl Progress {
+    fn new(track: &str, total: usize) -> Progress {
+        let bar = indicatif::ProgressBar::new(total as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} designs, {elapsed} (eta {eta})")
+                .expect("valid template"),
+        );
+        Progress { track: track.to_string(), total, done: Default::default(), bar }
+    }
+
+    fn add(&self, n: usize) {
+        use std::sync::atomic::Ordering;
+        let before = self.done.fetch_add(n, Ordering::Relaxed);
+        let after = before + n;
+        self.bar.inc(n as u64);
+        let tenth = |k: usize| k * 10 / self.total.max(1);
+        if self.bar.is_hidden() && tenth(after) > tenth(before) {
+            tracing::info!(track = %self.track, designs = after, of = self.total, "optimising");
+        }
+    }
+
+    fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
 /// One evaluated design and the generation that produced it.
 #[derive(Debug, Clone)]
 pub struct DesignRow {
@@ -344,6 +509,7 @@ pub fn optimize_architectures(
     population: usize,
     generations: usize,
     seed: u64,
+    progress: Option<&Progress>,
 ) -> Vec<ArchitectureRun> {
     let n = space.catalog.architectures.len();
     let population = population_per_architecture(population, n);
@@ -359,6 +525,9 @@ pub fn optimize_architectures(
             };
             let mut designs = Vec::new();
             let pop = nsga.run_observed(&problem, |generation, evaluated, _| {
+                if let Some(p) = progress {
+                    p.add(evaluated.len());
+                }
                 designs.extend(evaluated.iter().map(|i| DesignRow {
                     generation,
                     design: problem.decode(&i.x),

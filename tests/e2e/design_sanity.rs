@@ -77,6 +77,10 @@ fn check(out: &Path, tracks: &[PathBuf]) -> Vec<(String, String)> {
         f64s(&designs, "storage_usable_kwh"),
     );
     let metrics: Vec<Vec<Option<f64>>> = METRICS.iter().map(|m| f64s(&designs, m)).collect();
+    let parts: Vec<Vec<Option<f64>>> = ["capital", "replacement", "energy", "maintenance"]
+        .iter()
+        .map(|p| f64s(&designs, &format!("lcc_{p}_eur_per_km")))
+        .collect();
     for i in 0..designs.height() {
         // (d) a feasible design has every metric, finite; an infeasible one no fake 0.0.
         for (m, values) in METRICS.iter().zip(&metrics) {
@@ -86,6 +90,11 @@ fn check(out: &Path, tracks: &[PathBuf]) -> Vec<(String, String)> {
                 Some(v) => assert!(v != 0.0 && v.is_finite(), "{} {} (infeasible): {m} = {v}", track[i], arch[i]),
                 None => {}
             }
+        }
+        // A row's LCC is the sum of its parts written in the same row.
+        if let Some(total) = lcc[i] {
+            let sum: f64 = parts.iter().map(|p| p[i].unwrap()).sum();
+            assert!((sum - total).abs() <= 1e-9 * total, "{} {}: parts {sum} ≠ {total}", track[i], arch[i]);
         }
         // (b) no feasible design uses storage energy that nobody pays for.
         if feasible[i] {

@@ -7,6 +7,7 @@ use polars::prelude::*;
 
 mod design_sanity;
 mod optimize;
+mod setup;
 mod tracks;
 
 pub fn root() -> PathBuf {

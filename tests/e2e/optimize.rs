@@ -180,10 +180,14 @@ fn shards_as_separate_processes_give_the_single_process_result_and_reruns_resume
     let mut args = vec!["batch", "--tracks", tracks_dir.to_str().unwrap(), "--out", single.to_str().unwrap()];
     args.extend(SMALL);
     let o = torpa(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Exit 3: a track failed for reasons of its data (recorded in errors/), the others are done.
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("1 of 4 tracks failed"), "{stderr}");
     let errors = read(&part(&single, "errors", "region-a", "broken"));
     assert!(errors.column("error").unwrap().str().unwrap().get(0).unwrap().contains("has no <section>"));
     let sharded = dir.join("sharded");
+    let mut codes = Vec::new();
     for i in 0..3 {
         let shard = format!("{i}/3");
         let mut args = vec![
@@ -197,25 +201,40 @@ fn shards_as_separate_processes_give_the_single_process_result_and_reruns_resume
         ];
         args.extend(SMALL);
         let o = torpa(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        codes.push(o.status.code());
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{}", String::from_utf8_lossy(&o.stderr));
     }
+    // Exactly the shard that got the broken track says so.
+    assert_eq!(codes.iter().filter(|c| **c == Some(3)).count(), 1, "{codes:?}");
+    assert!(part(&sharded, "errors", "region-a", "broken").exists());
     // The index from a Kubernetes Indexed Job works as --shard does.
-    let k8s = dir.join("k8s");
-    let mut args =
-        vec!["batch", "--tracks", tracks_dir.to_str().unwrap(), "--out", k8s.to_str().unwrap(), "--shards", "2"];
-    args.extend(SMALL);
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_torpa"))
-        .args(&args)
-        .env("JOB_COMPLETION_INDEX", "1")
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // Sorted: broken, immenstadt-oberstdorf, senden-illertissen, ulm-senden; index 1 of 2 has the 2nd and 4th.
-    assert!(part(&k8s, "pareto", "region-a", "immenstadt-oberstdorf").exists());
-    assert!(part(&k8s, "pareto", "region-a", "ulm-senden").exists());
-    assert!(!part(&k8s, "errors", "region-a", "broken").exists());
-    assert!(!part(&k8s, "pareto", "region-a", "senden-illertissen").exists());
+    let shard_of = |how: &[&str], env: Option<&str>, out: &Path| {
+        let mut args = vec!["batch", "--tracks", tracks_dir.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(how);
+        args.extend(SMALL);
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_torpa"));
+        c.args(&args).current_dir(root());
+        if let Some(i) = env {
+            c.env("JOB_COMPLETION_INDEX", i);
+        }
+        let o = c.output().unwrap();
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut got: Vec<String> = ["pareto", "errors"]
+            .iter()
+            .flat_map(|t| std::fs::read_dir(out.join(t).join("region=region-a")).into_iter().flatten())
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        got.sort();
+        got
+    };
+    let k8s = shard_of(&["--shards", "2"], Some("1"), &dir.join("k8s"));
+    let explicit = shard_of(&["--shard", "1/2"], None, &dir.join("explicit"));
+    let other = shard_of(&["--shard", "0/2"], None, &dir.join("other"));
+    assert_eq!(k8s, explicit);
+    assert!(!k8s.is_empty() && !other.is_empty());
+    let mut both: Vec<String> = k8s.iter().chain(&other).cloned().collect();
+    both.sort();
+    assert_eq!(both, ["track=broken", "track=immenstadt-oberstdorf", "track=senden-illertissen", "track=ulm-senden"]);
     assert_eq!(pareto_rows(&single, "region-a", &names), pareto_rows(&sharded, "region-a", &names));
     // A rerun with unchanged inputs skips every track: the files stay as they were.
     let before = std::fs::metadata(part(&single, "designs", "region-a", "ulm-senden")).unwrap().modified().unwrap();
@@ -227,8 +246,83 @@ fn shards_as_separate_processes_give_the_single_process_result_and_reruns_resume
         .current_dir(root())
         .output()
         .unwrap();
-    assert!(String::from_utf8_lossy(&o.stderr).contains("skipped"), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("skipped"), "{stderr}");
+    // Each track is logged, then one summary line; no colour codes when not on a terminal.
+    assert!(stderr.contains("batch done") && stderr.contains("skipped=3") && stderr.contains("failed=1"), "{stderr}");
+    assert!(!stderr.contains('\u{1b}'), "ANSI codes in a log that is not a terminal: {stderr}");
     let after = std::fs::metadata(part(&single, "designs", "region-a", "ulm-senden")).unwrap().modified().unwrap();
     assert_eq!(before, after);
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn optimize_runs_from_any_folder_and_reads_a_config_dir() {
+    let dir = out_dir("anywhere");
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    // No config/ here: the embedded defaults.
+    let run = |extra: &[&str], out: &str| {
+        let mut args = vec!["optimize", "--out", out, "--population", "8", "--generations", "1"];
+        args.extend(extra);
+        std::process::Command::new(env!("CARGO_BIN_EXE_torpa")).args(&args).current_dir(&elsewhere).output().unwrap()
+    };
+    let o = run(&[], "a");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(part(&elsewhere.join("a"), "best", "default", "ulm-oberstdorf").exists());
+    // --config-dir with a catalogue of two architectures: the other files stay the defaults.
+    let config = dir.join("config");
+    std::fs::create_dir_all(&config).unwrap();
+    let catalogue = std::fs::read_to_string(root().join("config/architectures.toml")).unwrap();
+    let two: Vec<&str> = catalogue.split("[[architecture]]").take(3).collect();
+    std::fs::write(config.join("architectures.toml"), two.join("[[architecture]]")).unwrap();
+    let o = run(&["--config-dir", config.to_str().unwrap()], "b");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read(&part(&elsewhere.join("b"), "best", "default", "ulm-oberstdorf")).height(), 2);
+    // A config dir that is not there is an error, exit 1.
+    let o = run(&["--config-dir", "/nonexistent"], "c");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--config-dir /nonexistent: not a folder"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn logs_follow_the_operators_settings() {
+    let run = |env: &[(&str, &str)], args: &[&str]| {
+        let out = out_dir("logs");
+        let mut all = vec!["simulate", "--out", out.to_str().unwrap()];
+        all.extend(args);
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_torpa"));
+        c.args(&all).current_dir(root()).env_remove("TORPA_LOG").env_remove("RUST_LOG");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        let o = c.output().unwrap();
+        let _ = std::fs::remove_dir_all(out);
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (code, text) = run(&[], &[]);
+    assert_eq!(code, Some(0));
+    assert!(text.contains("INFO") && !text.contains('\u{1b}'), "{text}");
+    // RUST_LOG is honoured when TORPA_LOG is not set; TORPA_LOG wins; -q and -v win over both.
+    assert!(!run(&[("RUST_LOG", "warn")], &[]).1.contains("INFO"));
+    assert!(run(&[("RUST_LOG", "warn"), ("TORPA_LOG", "info")], &[]).1.contains("INFO"));
+    assert!(!run(&[("TORPA_LOG", "info")], &["-q"]).1.contains("INFO"));
+    assert!(run(&[("TORPA_LOG", "warn")], &["-v"]).1.contains("INFO"));
+    // An invalid filter is an error naming the variable.
+    let (code, text) = run(&[("TORPA_LOG", "torpa=[")], &[]);
+    assert_eq!(code, Some(1));
+    assert!(text.contains("TORPA_LOG=\"torpa=[\" is not a log filter"), "{text}");
+    // JSON: every line one object with a level and a message.
+    let (code, text) = run(&[], &["--log-format", "json"]);
+    assert_eq!(code, Some(0));
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(!lines.is_empty());
+    for l in lines {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}"));
+        assert!(v["level"].is_string() && v["fields"]["message"].is_string(), "{l}");
+    }
+    // A bad invocation is exit 1, --help exit 0.
+    assert_eq!(run(&[], &["--no-such-flag"]).0, Some(1));
+    assert_eq!(torpa(&["--help"]).status.code(), Some(0));
 }

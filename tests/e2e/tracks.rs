@@ -366,7 +366,9 @@ fn a_line_that_fails_does_not_lose_the_others() {
     region_with_dem("heidelberg", "sources = [{ name = \"dem/west.tif\" }]", &region);
     let out = dir.join("out");
     let o = tracks(&region, &mirror, &out);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Exit 3: some lines failed for reasons of their data, the others are built.
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("lines failed"), "{}", String::from_utf8_lossy(&o.stderr));
     let report = json(&out.join("report.json"));
     let failed = report["failed"].as_array().unwrap();
     let built = report["tracks"].as_array().unwrap();

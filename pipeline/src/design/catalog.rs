@@ -91,10 +91,17 @@ pub const MODULES: [(&str, &str); 8] = [
 const OTHER_VARIABLES: [&str; 1] = ["hydrogen_tank_kg"];
 
 impl ArchitectureCatalog {
+    /// From a file (the command reads its files through `parse`, beside embedded defaults).
+    #[cfg(test)]
     pub fn load(path: &Path) -> anyhow::Result<ArchitectureCatalog> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let cat: ArchitectureCatalog = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-        cat.check().with_context(|| format!("checking {}", path.display()))?;
+        ArchitectureCatalog::parse(&text, &path.display().to_string())
+    }
+
+    /// From the text of a catalogue; `name` says where it came from in errors.
+    pub fn parse(text: &str, name: &str) -> anyhow::Result<ArchitectureCatalog> {
+        let cat: ArchitectureCatalog = toml::from_str(text).with_context(|| format!("parsing {name}"))?;
+        cat.check().with_context(|| format!("checking {name}"))?;
         Ok(cat)
     }
 
@@ -150,9 +157,16 @@ pub struct ComponentCatalog {
 }
 
 impl ComponentCatalog {
+    /// From a file (the command reads its files through `parse`, beside embedded defaults).
+    #[cfg(test)]
     pub fn load(path: &Path) -> anyhow::Result<ComponentCatalog> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let doc: toml::Table = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        ComponentCatalog::parse(&text, Path::new(&path.display().to_string()))
+    }
+
+    /// From the text of a catalogue; `path` says where it came from in errors.
+    pub fn parse(text: &str, path: &Path) -> anyhow::Result<ComponentCatalog> {
+        let doc: toml::Table = toml::from_str(text).with_context(|| format!("parsing {}", path.display()))?;
         let mut values = BTreeMap::new();
         let mut sources = BTreeMap::new();
         let mut curves = BTreeMap::new();

@@ -2,6 +2,7 @@
 //! settings of the design framework.
 
 use std::collections::BTreeMap;
+#[cfg(test)]
 use std::path::Path;
 
 use anyhow::{Context, bail};
@@ -88,6 +89,8 @@ pub struct OptimizerSettings {
 }
 
 impl DesignConfig {
+    /// From a file (the command reads its files through `parse`, beside embedded defaults).
+    #[cfg(test)]
     pub fn load(path: &Path) -> anyhow::Result<DesignConfig> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         DesignConfig::parse(&text, &path.display().to_string())
