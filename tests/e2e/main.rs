@@ -5,6 +5,7 @@ use std::process::Command;
 
 use polars::prelude::*;
 
+mod container;
 mod design_sanity;
 mod optimize;
 mod setup;
