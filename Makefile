@@ -11,7 +11,12 @@ CARGO ?= cargo
 # Written as if/elif so that root never gets sudo: `a || b && c` is `(a || b) && c` in sh.
 SUDO := $(shell if [ "$$(id -u)" = 0 ]; then :; elif command -v sudo >/dev/null; then echo sudo; fi)
 
-.PHONY: deps demo test bench tracks fmt clean
+.PHONY: deps build demo test bench tracks fmt clean
+
+# One debug build for demo, tracks and test: `cargo build -p torpa` resolves other features than
+# `cargo test --workspace --all-targets` (dev-dependencies unify features), which compiled
+# polars twice on a fresh machine; building every target at once gives the units the tests use.
+TORPA_DEBUG := target/debug/torpa
 
 # make tracks REGION=heidelberg: the sample regions read TORPA_MIRROR, else TORPA_SAMPLE_DATA, else ../shared/data;
 # others (bavaria, germany) download their sources into out/cache.
@@ -29,19 +34,22 @@ deps:
 	  $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libxml2-utils >/dev/null; \
 	fi
 
-demo: deps
-	$(CARGO) run -p torpa -- simulate --out out/demo
-	$(CARGO) run -p torpa -- optimize --out out/demo/optimize
+build: deps
+	$(CARGO) build --workspace --all-targets
+
+demo: build
+	$(TORPA_DEBUG) simulate --out out/demo
+	$(TORPA_DEBUG) optimize --out out/demo/optimize
 	@echo "make demo: wrote out/demo/summary.json, timeseries.parquet, timeseries.csv, profile.svg"
-	@echo "make demo: wrote out/demo/optimize/{designs,pareto,runs}/ and the front, out/demo/optimize/plots/region=default/ulm-oberstdorf.svg"
+	@echo "make demo: wrote out/demo/optimize/{designs,pareto,best,runs}/ and the front, out/demo/optimize/plots/region=default/ulm-oberstdorf.svg"
 
 test: deps
 	$(CARGO) test --workspace --all-targets
 
 # Sample regions run the debug build (seconds to start); real regions the release build (a
 # state's extract is hundreds of MB: the OSM stage runs ~10× faster optimised).
-tracks: deps
-	$(CARGO) run $(if $(filter $(REGION),$(SAMPLE_REGIONS)),,--release) -p torpa -- \
+tracks: $(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps)
+	$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),$(CARGO) run --release -p torpa --) \
 	  tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
 	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}})
 
