@@ -11,7 +11,7 @@ CARGO ?= cargo
 # Written as if/elif so that root never gets sudo: `a || b && c` is `(a || b) && c` in sh.
 SUDO := $(shell if [ "$$(id -u)" = 0 ]; then :; elif command -v sudo >/dev/null; then echo sudo; fi)
 
-.PHONY: deps build demo test bench tracks fmt clean
+.PHONY: deps pyenv build demo test bench tracks fmt clean
 
 # One debug build for demo, tracks and test: `cargo build -p torpa` resolves other features than
 # `cargo test --workspace --all-targets` (dev-dependencies unify features), which compiled
@@ -29,6 +29,10 @@ deps:
 	  echo "make deps: installing libgdal-dev (GDAL reads the elevation rasters)"; \
 	  $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libgdal-dev >/dev/null; \
 	fi
+	@if ! python3 -c 'import ensurepip' >/dev/null 2>&1; then \
+	  echo "make deps: installing python3-venv (the test suite reads every table with polars, pyarrow, pandas and DuckDB)"; \
+	  $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null; \
+	fi
 	@if ! command -v xmllint >/dev/null; then \
 	  echo "make deps: installing libxml2-utils (xmllint, used to validate track files against data/schema/track.xsd)"; \
 	  $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libxml2-utils >/dev/null; \
@@ -43,8 +47,18 @@ demo: build
 	@echo "make demo: wrote out/demo/summary.json, timeseries.parquet, timeseries.csv, profile.svg"
 	@echo "make demo: wrote out/demo/optimize/{designs,pareto,best,runs}/ and the front, out/demo/optimize/plots/region=default/ulm-oberstdorf.svg"
 
-test: deps
-	$(CARGO) test --workspace --all-targets
+# The Python readers of the results (tests/readers/requirements.txt, pinned), in the build
+# folder; reinstalled only when the requirements change.
+PYENV := target/py
+$(PYENV)/.installed: tests/readers/requirements.txt
+	python3 -m venv $(PYENV)
+	$(PYENV)/bin/pip install -q --disable-pip-version-check -r tests/readers/requirements.txt
+	touch $@
+
+pyenv: deps $(PYENV)/.installed
+
+test: deps pyenv
+	TORPA_PYTHON=$(CURDIR)/$(PYENV)/bin/python $(CARGO) test --workspace --all-targets
 
 # Sample regions run the debug build (seconds to start); real regions the release build (a
 # state's extract is hundreds of MB: the OSM stage runs ~10× faster optimised).

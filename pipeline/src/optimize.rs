@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use polars::prelude::{Column, DataFrame, DataType, FrozenCategories, ParquetReader, ParquetWriter, SerReader};
+use polars::prelude::{Column, DataFrame, ParquetReader, SerReader};
 use rayon::prelude::*;
 
 use crate::design::catalog::{ArchitectureCatalog, ComponentCatalog};
@@ -20,6 +20,7 @@ use crate::design::config::DesignConfig;
 use crate::design::framework::{
     CONSTRAINTS, Design, DesignSpace, EXTRA, Extra, FAILURES, INTERNAL_EXTRA, SIZE_VARIABLES, TrackProblem,
 };
+use crate::output::parquet::enum_column;
 
 /// The default catalogues and design settings, embedded so that `torpa` runs from any folder
 /// and in a container without a checkout: (file name, text).
@@ -371,7 +372,14 @@ fn optimize_track(
 ) -> anyhow::Result<Outcome> {
     let text = std::str::from_utf8(bytes).with_context(|| format!("{name}: not UTF-8"))?;
     let track = ddm::track::read_track_str(text, name)?;
-    let hash = fingerprint(&[bytes, &inputs.config_bytes, env!("CARGO_PKG_VERSION").as_bytes()]);
+    // The table schema is part of the fingerprint: a folder written under an older schema is
+    // rebuilt track by track, never left mixed with the new one.
+    let hash = fingerprint(&[
+        bytes,
+        &inputs.config_bytes,
+        env!("CARGO_PKG_VERSION").as_bytes(),
+        crate::output::parquet::SCHEMA_VERSION.as_bytes(),
+    ]);
     let runs_path = partition(out, "runs", region, &track.id);
     if resume && previous_hash(&runs_path).as_deref() == Some(hash.as_str()) {
         return Ok(Outcome { track_id: track.id.clone(), designs: 0, pareto: 0, seconds: 0.0, skipped: true });
@@ -423,10 +431,10 @@ fn optimize_track(
             ),
             Column::new("generations".into(), [o.generations as u64]),
             Column::new("seed".into(), [o.seed]),
-            Column::new("objectives".into(), [o.objectives.join(",").as_str()]),
+            crate::output::parquet::string_lists("objectives", &[o.objectives.clone()]),
             Column::new("evaluations".into(), [evaluations as u64]),
             Column::new("pareto_designs".into(), [front.len() as u64]),
-            Column::new("seconds".into(), [seconds]),
+            Column::new("wall_time_s".into(), [seconds]),
         ],
     )
     .map_err(|e| anyhow::anyhow!("runs table: {e}"))?;
@@ -583,17 +591,19 @@ fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) 
     let specs: Vec<_> = rows.iter().map(|r| &space.catalog.architectures[r.design.architecture]).collect();
     let extras: Vec<Extra> = rows.iter().map(DesignRow::extra).collect();
     let computed: Vec<bool> = extras.iter().map(|e| e.lcc_eur_per_km.is_finite()).collect();
-    let failure_type = DataType::from_frozen_categories(
-        FrozenCategories::new(FAILURES.iter().copied()).map_err(|e| anyhow::anyhow!("failure categories: {e}"))?,
-    );
+    let ids: Vec<&str> = space.catalog.architectures.iter().map(|a| a.id.as_str()).collect();
     let mut cols = vec![
         Column::new("track".into(), vec![space.track.id.as_str(); n]),
         Column::new("generation".into(), rows.iter().map(|r| r.generation as u32).collect::<Vec<_>>()),
-        Column::new("architecture".into(), specs.iter().map(|s| s.id.as_str()).collect::<Vec<_>>()),
+        enum_column("architecture", specs.iter().map(|s| s.id.as_str()).collect(), &ids)?,
         Column::new("zero_emission".into(), specs.iter().map(|s| s.attributes().zero_emission).collect::<Vec<_>>()),
         Column::new("needs_wire".into(), specs.iter().map(|s| s.attributes().needs_wire).collect::<Vec<_>>()),
         Column::new("plug_in".into(), specs.iter().map(|s| s.attributes().plug_in).collect::<Vec<_>>()),
-        Column::new("energy_carrier".into(), specs.iter().map(|s| s.attributes().energy_carrier).collect::<Vec<_>>()),
+        enum_column(
+            "energy_carrier",
+            specs.iter().map(|s| s.attributes().energy_carrier).collect(),
+            &crate::design::catalog::ENERGY_CARRIERS,
+        )?,
     ];
     for (k, name) in SIZE_VARIABLES.iter().enumerate() {
         cols.push(Column::new((*name).into(), rows.iter().map(|r| r.design.sizes[k]).collect::<Vec<Option<f64>>>()));
@@ -608,14 +618,11 @@ fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) 
         ));
     }
     cols.push(Column::new("feasible".into(), rows.iter().map(|r| r.individual.feasible()).collect::<Vec<bool>>()));
-    cols.push(
-        Column::new(
-            "failure".into(),
-            extras.iter().map(|e| FAILURES[(e.failure_code as usize).min(FAILURES.len() - 1)]).collect::<Vec<_>>(),
-        )
-        .cast(&failure_type)
-        .map_err(|e| anyhow::anyhow!("failure column: {e}"))?,
-    );
+    cols.push(enum_column(
+        "failure",
+        extras.iter().map(|e| FAILURES[(e.failure_code as usize).min(FAILURES.len() - 1)]).collect(),
+        &FAILURES,
+    )?);
     cols.push(Column::new("violation".into(), rows.iter().map(|r| r.individual.violation).collect::<Vec<f64>>()));
     for (k, name) in CONSTRAINTS.iter().enumerate() {
         cols.push(Column::new(
@@ -635,9 +642,15 @@ fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) 
     DataFrame::new(n, cols).map_err(|e| anyhow::anyhow!("designs table: {e}"))
 }
 
+/// Write one partition of a hive-partitioned table. The hive keys (`region`, `track`) live in
+/// the path, not in the file: a reader derives them from the path, and pyarrow refuses a
+/// column that is also a key when their types differ.
 fn write_table(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes).finish(&mut df).map_err(|e| anyhow::anyhow!("encoding {}: {e}", path.display()))?;
+    for key in ["region", "track"] {
+        let _ = df.drop_in_place(key);
+    }
+    let table = path.iter().rev().nth(3).map(|t| t.to_string_lossy().into_owned()).unwrap_or_default();
+    let bytes = crate::output::parquet::encode(&mut df, &table).with_context(|| format!("{}", path.display()))?;
     ddm::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 

@@ -14,8 +14,13 @@ fn scan(out: &Path, table: &str) -> DataFrame {
     let mut frames = Vec::new();
     for region in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
         for track in std::fs::read_dir(region.unwrap().path()).unwrap() {
-            let file = track.unwrap().path().join("part-0.parquet");
-            frames.push(ParquetReader::new(std::fs::File::open(&file).unwrap()).finish().unwrap());
+            let track = track.unwrap().path();
+            let mut df =
+                ParquetReader::new(std::fs::File::open(track.join("part-0.parquet")).unwrap()).finish().unwrap();
+            // The hive key lives in the path, not in the file.
+            let id = track.file_name().unwrap().to_string_lossy().trim_start_matches("track=").to_string();
+            df.with_column(Column::new("track".into(), vec![id; df.height()])).unwrap();
+            frames.push(df);
         }
     }
     let mut all = frames.remove(0);

@@ -8,6 +8,7 @@ use polars::prelude::*;
 mod container;
 mod design_sanity;
 mod optimize;
+mod readers;
 mod setup;
 mod tracks;
 
@@ -89,7 +90,8 @@ fn the_demo_reproduces_table_3_and_writes_every_output() {
     let fuel = df.column("diesel_fuel_l").unwrap().f64().unwrap();
     assert!((fuel.get(df.height() - 1).unwrap() - num("fuel_l")).abs() < 1e-6);
     // Rows carry the state during their step: standing time is exactly the dwell time.
-    let states = df.column("state").unwrap().str().unwrap();
+    let states = df.column("state").unwrap().cast(&DataType::String).unwrap();
+    let states = states.str().unwrap();
     let standing: f64 = (1..df.height())
         .filter(|&i| states.get(i) == Some("standstill"))
         .map(|i| t.get(i).unwrap() - t.get(i - 1).unwrap())

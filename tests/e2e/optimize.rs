@@ -33,6 +33,13 @@ fn part(out: &Path, table: &str, region: &str, track: &str) -> PathBuf {
     out.join(table).join(format!("region={region}")).join(format!("track={track}")).join("part-0.parquet")
 }
 
+/// A column as strings (enums cast).
+fn strings(df: &DataFrame, col: &str) -> Vec<String> {
+    let c = df.column(col).unwrap().cast(&DataType::String).unwrap();
+    let c = c.str().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect()
+}
+
 const SMALL: [&str; 4] = ["--population", "12", "--generations", "3"];
 
 #[test]
@@ -103,13 +110,15 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
     // One best design per architecture: each architecture's lowest-LCC feasible design.
     let best = read(&part(&out, "best", "allgaeu", "immenstadt-oberstdorf"));
     assert_eq!(best.height(), 10);
-    let arch = designs.column("architecture").unwrap().str().unwrap();
+    let arch = strings(&designs, "architecture");
+    let arch = arch.as_slice();
     let lcc = designs.column("lcc_eur_per_km").unwrap().f64().unwrap();
     let feasible = designs.column("feasible").unwrap().bool().unwrap();
     for i in 0..best.height() {
-        let a = best.column("architecture").unwrap().str().unwrap().get(i).unwrap();
+        let a = strings(&best, "architecture")[i].clone();
+        let a = a.as_str();
         let mine: Vec<f64> = (0..designs.height())
-            .filter(|&k| arch.get(k) == Some(a) && feasible.get(k) == Some(true))
+            .filter(|&k| arch[k] == a && feasible.get(k) == Some(true))
             .filter_map(|k| lcc.get(k))
             .collect();
         let b = best.column("lcc_eur_per_km").unwrap().f64().unwrap().get(i);
@@ -159,7 +168,7 @@ fn pareto_rows(out: &Path, region: &str, tracks: &[&str]) -> BTreeSet<String> {
     for t in tracks {
         let df = read(&part(out, "pareto", region, t));
         for i in 0..df.height() {
-            let arch = df.column("architecture").unwrap().str().unwrap().get(i).unwrap().to_string();
+            let arch = strings(&df, "architecture")[i].clone();
             let lcc = df.column("objective_lcc_eur_per_km").unwrap().f64().unwrap().get(i).unwrap();
             rows.insert(format!("{t} {arch} {lcc:.12}"));
         }

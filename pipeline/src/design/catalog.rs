@@ -43,6 +43,9 @@ pub struct Attributes {
     pub energy_carrier: &'static str,
 }
 
+/// Every value of [`Attributes::energy_carrier`], in order.
+pub const ENERGY_CARRIERS: [&str; 4] = ["diesel", "hydrogen", "electricity", "diesel+electricity"];
+
 impl ArchitectureSpec {
     pub fn has(&self, module: &str) -> bool {
         self.modules.iter().any(|m| m == module)

@@ -5,16 +5,17 @@
 
 use std::path::Path;
 
-use polars::prelude::{Column, DataFrame, ParquetWriter};
+use polars::prelude::{Column, DataFrame};
 
 use super::tracks::{RegionReport, TrackReport};
+use crate::output::parquet::{enum_column, string_lists};
 
 /// The routed path (lat, lon) of each section of a track, in the order of `RegionReport::tracks`.
 pub type TrackPaths = Vec<Vec<(f64, f64)>>;
 
 fn parquet(df: &mut DataFrame, path: &Path) -> anyhow::Result<()> {
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes).finish(df).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let table = path.file_stem().map(|t| t.to_string_lossy().into_owned()).unwrap_or_default();
+    let bytes = crate::output::parquet::encode(df, &table).map_err(|e| anyhow::anyhow!("{}: {e:#}", path.display()))?;
     ddm::atomic::write(path, &bytes)?;
     Ok(())
 }
@@ -24,24 +25,32 @@ fn index_table(report: &RegionReport) -> anyhow::Result<DataFrame> {
     let col_f = |name: &str, f: fn(&TrackReport) -> f64| Column::new(name.into(), t.iter().map(f).collect::<Vec<_>>());
     let col_s =
         |name: &str, f: fn(&TrackReport) -> String| Column::new(name.into(), t.iter().map(f).collect::<Vec<_>>());
+    let timetables = super::tracks::TIMETABLE_KINDS.map(|k| k.to_string());
+    let timetable_names: Vec<&str> = timetables.iter().map(String::as_str).collect();
     DataFrame::new(
         t.len(),
         vec![
             col_s("track", |r| r.track.clone()),
             col_s("line", |r| r.line.clone()),
             col_s("name", |r| r.name.clone()),
-            col_s("source", |r| match r.source {
-                super::plan::PlanSource::Gtfs { .. } => "gtfs".into(),
-                super::plan::PlanSource::Osm { .. } => "osm".into(),
-            }),
-            col_s("route_ids", |r| r.route_ids.clone()),
-            col_s("stations", |r| r.stations.join(" – ")),
+            enum_column(
+                "source",
+                t.iter()
+                    .map(|r| match r.source {
+                        super::plan::PlanSource::Gtfs { .. } => "gtfs",
+                        super::plan::PlanSource::Osm { .. } => "osm",
+                    })
+                    .collect(),
+                &["gtfs", "osm"],
+            )?,
+            string_lists("route_ids", &t.iter().map(|r| vec![r.route_ids.clone()]).collect::<Vec<_>>()),
+            string_lists("stations", &t.iter().map(|r| r.stations.clone()).collect::<Vec<_>>()),
             Column::new("stations_n".into(), t.iter().map(|r| r.stations.len() as u32).collect::<Vec<_>>()),
             col_f("length_m", |r| r.length_m),
             col_f("electrified_share", |r| r.electrified_share),
             col_f("speed_from_osm_share", |r| r.speed_from_osm_share),
             col_f("supply_from_osm_share", |r| r.supply_from_osm_share),
-            col_s("timetable", |r| r.timetable.clone()),
+            enum_column("timetable", t.iter().map(|r| r.timetable.as_str()).collect(), &timetable_names)?,
             Column::new("clipped".into(), t.iter().map(|r| !r.clipped_stops.is_empty()).collect::<Vec<_>>()),
             Column::new(
                 "unroutable_pairs".into(),
@@ -51,9 +60,9 @@ fn index_table(report: &RegionReport) -> anyhow::Result<DataFrame> {
             Column::new("timetable_ratio_max".into(), t.iter().map(|r| r.timetable_ratio_max).collect::<Vec<_>>()),
             col_f("grade_min_permille", |r| r.grade_min_permille),
             col_f("grade_max_permille", |r| r.grade_max_permille),
-            Column::new(
-                "source_checksums".into(),
-                vec![report.sources.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(","); t.len()],
+            string_lists(
+                "source_checksums",
+                &vec![report.sources.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(); t.len()],
             ),
             col_s("file", |r| r.file.clone()),
         ],

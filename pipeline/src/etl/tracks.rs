@@ -101,6 +101,10 @@ pub struct RegionReport {
 
 /// Default speed where OSM has no maxspeed [E]: a typical regional line; counted in the report.
 pub const DEFAULT_SPEED_KMH: f64 = 100.0;
+
+/// Where a track's times come from (`timetable` in the index): the GTFS feed; the reference
+/// train's minimum time + the margin; or both, GTFS where it has running times.
+pub const TIMETABLE_KINDS: [&str; 3] = ["gtfs", "min-time + 7 %", "gtfs, min-time + 7 % where it has no running time"];
 /// The defaults, as the report states them.
 const DEFAULTS_TEXT: &str = "speed: 100 km/h where a way has no maxspeed (estimate: a typical German regional line); \
     supply: none where a way has no electrified tag (estimate: untagged lines are mostly not electrified); \
@@ -505,11 +509,12 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
         default_speed_kmh: DEFAULT_SPEED_KMH,
         defaults: DEFAULTS_TEXT.into(),
         supply_from_osm_share: t.supply_from_osm / length,
-        timetable: match plan.running_s.iter().filter(|t| t.is_some()).count() {
-            n if n == plan.running_s.len() => "gtfs".into(),
-            0 => format!("min-time + {:.0} %", TIME_MARGIN * 100.0),
-            _ => format!("gtfs, min-time + {:.0} % where it has no running time", TIME_MARGIN * 100.0),
-        },
+        timetable: TIMETABLE_KINDS[match plan.running_s.iter().filter(|t| t.is_some()).count() {
+            n if n == plan.running_s.len() => 0,
+            0 => 1,
+            _ => 2,
+        }]
+        .to_string(),
         unmatched_stops: plan.unmatched.clone(),
         clipped_stops: clipped,
         unroutable_pairs: unroutable,

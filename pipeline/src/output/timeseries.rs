@@ -34,34 +34,54 @@ fn numeric_columns(s: &Timeseries) -> Vec<(String, Vec<f64>)> {
     cols
 }
 
+/// Module columns that are flags (the engine running): 0/1 in the history, booleans here.
+fn is_flag(name: &str) -> bool {
+    name.ends_with("_on")
+}
+
+/// The driving states' names, the categories of `state`.
+const STATES: [&str; 5] = ["standstill", "accelerate", "cruise", "coast", "brake"];
+
 pub fn write_parquet(s: &Timeseries, path: &Path) -> anyhow::Result<()> {
     let mut columns: Vec<Column> = Vec::new();
     for (name, values) in numeric_columns(s) {
-        columns.push(Column::new(name.as_str().into(), values));
+        if is_flag(&name) {
+            columns.push(Column::new(name.as_str().into(), values.iter().map(|v| *v > 0.5).collect::<Vec<bool>>()));
+        } else {
+            columns.push(Column::new(name.as_str().into(), values));
+        }
     }
     let states: Vec<&str> = s.state.iter().map(|st| st.name()).collect();
-    columns.push(Column::new("state".into(), states));
+    columns.push(crate::output::parquet::enum_column("state", states, &STATES)?);
     columns.push(Column::new("section".into(), s.section.clone()));
     let mut df = anyhow::Context::context(DataFrame::new(s.len(), columns), "building the time-series table")?;
-    let mut bytes = Vec::new();
-    anyhow::Context::context(ParquetWriter::new(&mut bytes).finish(&mut df), "encoding Parquet")?;
+    let bytes = crate::output::parquet::encode(&mut df, "timeseries")?;
     ddm::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
+/// A float as CSV text that keeps its decimal point (`0.0`, not `0`), so that readers infer
+/// a float column: Rust's shortest round-trip form, which is exact.
+fn float(v: f64) -> String {
+    if v.is_finite() && v == v.trunc() && v.abs() < 1e15 { format!("{v:.1}") } else { format!("{v:?}") }
+}
+
+/// The same columns as the Parquet file, through the `csv` crate: floats with a decimal
+/// point, flags as `true`/`false`, the state by name.
 pub fn write_csv(s: &Timeseries, path: &Path) -> anyhow::Result<()> {
-    use std::fmt::Write;
     let cols = numeric_columns(s);
-    let mut out = String::with_capacity(s.len() * cols.len() * 10);
-    for (name, _) in &cols {
-        out.push_str(name);
-        out.push(',');
-    }
-    out.push_str("state,section\n");
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(s.len() * cols.len() * 10));
+    let header: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).chain(["state", "section"]).collect();
+    w.write_record(&header)?;
+    let mut row: Vec<String> = Vec::with_capacity(header.len());
     for i in 0..s.len() {
-        for (_, v) in &cols {
-            let _ = write!(out, "{},", v[i]);
+        row.clear();
+        for (name, v) in &cols {
+            row.push(if is_flag(name) { (v[i] > 0.5).to_string() } else { float(v[i]) });
         }
-        let _ = writeln!(out, "{},{}", s.state[i].name(), s.section[i]);
+        row.push(s.state[i].name().to_string());
+        row.push(s.section[i].to_string());
+        w.write_record(&row)?;
     }
-    ddm::atomic::write(path, out.as_bytes()).with_context(|| format!("writing {}", path.display()))
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("encoding the CSV: {e}"))?;
+    ddm::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }

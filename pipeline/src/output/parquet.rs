@@ -1,0 +1,51 @@
+//! One Parquet encoder for every table torpa writes, so that every reader analysts use opens
+//! them: polars, pyarrow (and pandas through it) and DuckDB.
+//!
+//! polars stores an Arrow schema in the file at its newest compatibility level, which names
+//! strings `string_view`; pyarrow then refuses to merge such a column with a hive key it
+//! derives as `string` ("incompatible types: string_view vs string"), so no results folder
+//! opened in pyarrow or pandas. Here the stored Arrow schema is the oldest level's (plain
+//! `large_string`, dictionaries of them for enums), and each file says which torpa table
+//! schema it follows (`torpa:schema`), so that a folder of an older schema is recognised.
+
+use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetWriter, SchemaExt};
+
+/// The version of torpa's table layouts; raised whenever a table's columns change meaning.
+pub const SCHEMA_VERSION: &str = "2";
+
+/// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`].
+pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
+    let arrow = df.schema().to_arrow(CompatLevel::oldest());
+    let schema = polars_parquet::arrow::write::schema_to_metadata_key(&arrow);
+    let metadata = KeyValueMetadata::from_static(vec![
+        (schema.key, schema.value.unwrap_or_default()),
+        ("torpa:table".into(), table.into()),
+        ("torpa:schema".into(), SCHEMA_VERSION.into()),
+    ]);
+    let mut bytes = Vec::new();
+    ParquetWriter::new(&mut bytes)
+        .with_key_value_metadata(Some(metadata))
+        .finish(df)
+        .map_err(|e| anyhow::anyhow!("encoding the {table} table: {e}"))?;
+    Ok(bytes)
+}
+
+/// A column of an enumeration: a polars `Enum` over `categories` in their order (the same in
+/// every file, so that partitions concatenate), read as a dictionary by pyarrow, a
+/// `category` by pandas and a string by DuckDB.
+pub fn enum_column(name: &str, values: Vec<&str>, categories: &[&str]) -> anyhow::Result<polars::prelude::Column> {
+    use polars::prelude::{Column, DataType, FrozenCategories};
+    let dtype = DataType::from_frozen_categories(
+        FrozenCategories::new(categories.iter().copied()).map_err(|e| anyhow::anyhow!("{name} categories: {e}"))?,
+    );
+    Column::new(name.into(), values)
+        .cast(&dtype)
+        .map_err(|e| anyhow::anyhow!("{name}: {e} (categories {categories:?})"))
+}
+
+/// A list column of strings, one list a row.
+pub fn string_lists(name: &str, rows: &[Vec<String>]) -> polars::prelude::Column {
+    use polars::prelude::{Column, NamedFrom, Series};
+    let lists: Vec<Series> = rows.iter().map(|r| Series::new("".into(), r.as_slice())).collect();
+    Column::new(name.into(), lists)
+}

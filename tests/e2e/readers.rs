@@ -1,0 +1,83 @@
+//! Every table torpa writes opens in every reader analysts use — polars, pyarrow's hive
+//! dataset, pandas and DuckDB — with the types it means (booleans, integers, categories,
+//! lists), and the time-series CSV reads with the Parquet's types. The readers are Python
+//! packages pinned in tests/readers/requirements.txt; `make test` installs them into
+//! target/py and sets TORPA_PYTHON. Without it this test says so and does nothing.
+
+use std::path::PathBuf;
+
+use crate::{out_dir, root, torpa};
+
+#[test]
+fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
+    let Some(python) = std::env::var_os("TORPA_PYTHON").map(PathBuf::from) else {
+        println!("skipped: TORPA_PYTHON is not set (make test sets up target/py with the readers)");
+        return;
+    };
+    let dir = out_dir("readers");
+    let sim = dir.join("simulate");
+    assert!(torpa(&["simulate", "--out", sim.to_str().unwrap()]).status.success());
+    // A batch over two tracks, one broken: designs, pareto, best, runs and errors.
+    let tracks = dir.join("region-r");
+    std::fs::create_dir_all(&tracks).unwrap();
+    let full = ddm::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
+    let mut t = full.clone();
+    t.id = "immenstadt-oberstdorf".into();
+    t.sections = full.sections[11..14].to_vec();
+    t.sections[0].stationary_time_s = 0.0;
+    ddm::track::write_track(&t, &tracks.join("a.xml")).unwrap();
+    std::fs::write(tracks.join("broken.xml"), "<track id=\"broken\" name=\"x\"><stations/></track>").unwrap();
+    let results = dir.join("results");
+    let o = torpa(&[
+        "batch",
+        "--tracks",
+        tracks.to_str().unwrap(),
+        "--out",
+        results.to_str().unwrap(),
+        "--population",
+        "16",
+        "--generations",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let design_table = |name: &str| {
+        serde_json::json!({
+            "name": name, "path": results.join(name), "hive": true,
+            "bool": ["feasible", "converged", "zero_emission", "needs_wire", "plug_in"],
+            "int": ["iterations", "generation"],
+            "category": ["architecture", "failure", "energy_carrier"],
+        })
+    };
+    let mut tables = vec![
+        design_table("designs"),
+        design_table("pareto"),
+        design_table("best"),
+        serde_json::json!({"name": "runs", "path": results.join("runs"), "hive": true,
+            "int": ["population", "generations", "evaluations"], "list": ["objectives"]}),
+        serde_json::json!({"name": "errors", "path": results.join("errors"), "hive": true}),
+        serde_json::json!({"name": "timeseries", "path": sim.join("timeseries.parquet"), "hive": false,
+            "bool": ["diesel_on"], "int": ["section"], "category": ["state"]}),
+    ];
+    if let Some(data) = crate::tracks::sample_data() {
+        let out = dir.join("lauf");
+        let o = crate::tracks::tracks(&root().join("config/regions/lauf.toml"), &data, &out);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        tables.push(serde_json::json!({"name": "index", "path": out.join("index.parquet"), "hive": false,
+            "bool": ["clipped"], "int": ["stations_n", "unroutable_pairs"], "category": ["source", "timetable"],
+            "list": ["stations", "route_ids", "source_checksums"]}));
+        tables.push(serde_json::json!({"name": "stations", "path": out.join("stations.parquet"), "hive": false}));
+    }
+    let spec = serde_json::json!({
+        "tables": tables,
+        "csv": [{"csv": sim.join("timeseries.csv"), "parquet": sim.join("timeseries.parquet")}],
+    });
+    let o = std::process::Command::new(&python)
+        .arg(root().join("tests/readers/read_tables.py"))
+        .arg(spec.to_string())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    println!("{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(dir).unwrap();
+}
