@@ -18,6 +18,7 @@ mod exit;
 mod optimize;
 mod output;
 mod simulate;
+mod summarize;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -62,6 +63,9 @@ enum Command {
     Optimize(optimize::OptimizeArgs),
     /// Optimise every track of a folder (resumable, sharded), results as hive-partitioned Parquet.
     Batch(optimize::BatchArgs),
+    /// The region's answer per line from the tracks and the optimisation results:
+    /// summary.parquet, summary.md, summary.geojson, summary.svg.
+    Summarize(summarize::Args),
     /// Build the sectioned XML tracks of a region from OSM, elevation and timetable sources.
     Tracks {
         /// Region config (config/regions/*.toml).
@@ -108,6 +112,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),
         Command::Batch(args) => optimize::run_batch(&args),
+        Command::Summarize(args) => optimize::default_catalog().and_then(|c| summarize::run(&args, &c)),
         Command::CheckTrack { files } => check_tracks(&files),
         Command::Osm { pbf } => osm_summary(&pbf),
         Command::Tracks { region, mirror, cache, out } => run_tracks(&region, mirror, cache, &out),

@@ -30,6 +30,11 @@ const DEFAULT_CONFIG: [(&str, &str); 3] = [
     ("design.toml", include_str!("../../config/design.toml")),
 ];
 
+/// The embedded default architecture catalogue.
+pub fn default_catalog() -> anyhow::Result<ArchitectureCatalog> {
+    ArchitectureCatalog::parse(DEFAULT_CONFIG[0].1, "config/architectures.toml (embedded)")
+}
+
 #[derive(clap::Args, Clone)]
 pub struct Settings {
     /// Folder with architectures.toml, components.toml and design.toml (each optional: what

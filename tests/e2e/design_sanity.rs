@@ -185,5 +185,37 @@ fn heidelberg_default_batch_is_sane() {
     let cheapest = check(&out, &files);
     // Every heidelberg line is under the wire: none is won by a diesel.
     assert_eq!(cheapest.len(), files.len());
+    // The region's summary recommends, per track, the cheapest feasible design found.
+    let summary = dir.join("summary");
+    let o = torpa(&[
+        "summarize",
+        "--tracks",
+        tracks.to_str().unwrap(),
+        "--results",
+        out.to_str().unwrap(),
+        "--out",
+        summary.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = ParquetReader::new(std::fs::File::open(summary.join("summary.parquet")).unwrap()).finish().unwrap();
+    assert_eq!(s.height(), files.len());
+    let (ids, recommended) = (strs(&s, "track"), strs(&s, "best_architecture"));
+    let (best, zero, premium) = (
+        f64s(&s, "best_lcc_eur_per_km"),
+        f64s(&s, "zero_emission_lcc_eur_per_km"),
+        f64s(&s, "zero_emission_premium_eur_per_km"),
+    );
+    for (i, id) in ids.iter().enumerate() {
+        let (_, arch) = cheapest.iter().find(|(t, _)| t == id).unwrap();
+        assert_eq!(&recommended[i], arch, "{id}");
+        assert!((premium[i].unwrap() - (zero[i].unwrap() - best[i].unwrap())).abs() < 1e-12);
+        assert!(premium[i].unwrap() >= 0.0);
+    }
+    let md = std::fs::read_to_string(summary.join("summary.md")).unwrap();
+    assert!(md.contains(&format!("- tracks: {}", files.len())), "{md}");
+    let geo: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(summary.join("summary.geojson")).unwrap()).unwrap();
+    assert_eq!(geo["features"].as_array().unwrap().len(), files.len());
+    assert!(std::fs::read_to_string(summary.join("summary.svg")).unwrap().contains("<polyline"));
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -40,6 +40,18 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
         "2",
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = dir.join("summary");
+    let o = torpa(&[
+        "summarize",
+        "--tracks",
+        tracks.to_str().unwrap(),
+        "--results",
+        results.to_str().unwrap(),
+        "--out",
+        summary.to_str().unwrap(),
+    ]);
+    // broken.xml does not read: it is left out of the summary, and the exit code says so.
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let design_table = |name: &str| {
         serde_json::json!({
             "name": name, "path": results.join(name), "hive": true,
@@ -55,6 +67,9 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
         serde_json::json!({"name": "runs", "path": results.join("runs"), "hive": true,
             "int": ["population", "generations", "evaluations"], "list": ["objectives"]}),
         serde_json::json!({"name": "errors", "path": results.join("errors"), "hive": true}),
+        serde_json::json!({"name": "summary", "path": summary.join("summary.parquet"), "hive": false,
+            "category": ["best_architecture", "best_zero_emission_architecture"],
+            "list": ["best_charger_stations", "zero_emission_charger_stations"]}),
         serde_json::json!({"name": "timeseries", "path": sim.join("timeseries.parquet"), "hive": false,
             "bool": ["diesel_on"], "int": ["section"], "category": ["state"]}),
     ];

@@ -515,10 +515,8 @@ impl DesignSpace {
             return std::borrow::Cow::Borrowed(&self.track);
         }
         let mut t = self.track.clone();
-        for (i, s) in t.sections.iter_mut().enumerate() {
-            if i == 0 || s.reversal || s.stationary_time_s >= 300.0 {
-                s.stationary_power_supply_kw = Some(charging_kw);
-            }
+        for i in charger_sections(&self.track) {
+            t.sections[i].stationary_power_supply_kw = Some(charging_kw);
         }
         std::borrow::Cow::Owned(t)
     }
@@ -730,6 +728,14 @@ impl DesignSpace {
         };
         Ok(DesignResult { design: d.clone(), metrics: Some(m), constraints: g, extra })
     }
+}
+
+/// Where a design with stationary charging has its chargers: the sections whose departure
+/// station gets one — the origin, and wherever the train reverses or stands 5 minutes or
+/// more [E].
+pub fn charger_sections(track: &Track) -> Vec<usize> {
+    let s = &track.sections;
+    (0..s.len()).filter(|&i| i == 0 || s[i].reversal || s[i].stationary_time_s >= 300.0).collect()
 }
 
 /// Add `amount` of a catalogue component, priced and weighed per `unit` (`kw`, `kwh`, `kg_h2`).
