@@ -16,6 +16,7 @@ use polars::prelude::{Column, DataFrame, DataType, ParquetReader, SerReader};
 use crate::design::catalog::ArchitectureCatalog;
 use crate::design::framework::{SIZE_VARIABLES, charger_sections};
 use crate::output::parquet::{encode, enum_column, string_lists};
+use crate::output::plot::color_of;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -204,16 +205,6 @@ fn charger_stations(b: Option<&Best>, track: &ddm::track::Track) -> Vec<String> 
     let mut out: Vec<String> = charger_sections(track).into_iter().map(|i| name(&track.sections[i].from)).collect();
     out.dedup();
     out
-}
-
-/// Fixed colours per architecture, in catalogue order: the same in every plot.
-pub const PALETTE: [&str; 12] = [
-    "#7f3b08", "#b35806", "#e08214", "#fdb863", "#8073ac", "#1b7837", "#2166ac", "#67a9cf", "#d6604d", "#542788",
-    "#4d4d4d", "#01665e",
-];
-
-pub fn color_of(catalog: &ArchitectureCatalog, id: &str) -> &'static str {
-    catalog.architectures.iter().position(|a| a.id == id).map_or("#999999", |i| PALETTE[i % PALETTE.len()])
 }
 
 pub fn run(args: &Args, catalog: &ArchitectureCatalog) -> anyhow::Result<()> {

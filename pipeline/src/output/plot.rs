@@ -1,5 +1,12 @@
 //! `profile.svg` — the paper's Figure 9 for the whole line: speed and speed limit over
-//! distance, wheel power below, then the power modules' power and the storages' SOC.
+//! distance, wheel power below, then the power modules' power and the storages' SOC — and the
+//! Pareto plot of an optimisation.
+//!
+//! Hand-written SVG rather than a plotting crate: the output is byte-identical run to run and
+//! needs no font files, and the few things a reader needs are done here once — round ticks in
+//! 1-2-5 steps ([`nice_ticks`]), axis titles in words with units, km ticks on distance axes, a
+//! zero line on power axes, legends outside the data, labels never cut, colours fixed per
+//! architecture in catalogue order ([`PALETTE`]).
 
 use std::fmt::Write;
 use std::path::Path;
@@ -11,6 +18,7 @@ const W: f64 = 1400.0;
 const LEFT: f64 = 70.0;
 const RIGHT: f64 = 20.0;
 const PANEL_GAP: f64 = 40.0;
+/// Line colours of the profile's panels.
 const COLORS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"];
 
 struct Panel<'a> {
@@ -20,7 +28,39 @@ struct Panel<'a> {
     lines: Vec<(String, &'a [f64], &'a str)>,
 }
 
-fn nice_range(lines: &[(String, &[f64], &str)]) -> (f64, f64) {
+/// Fixed colours per architecture, in catalogue order: the same in every plot.
+pub const PALETTE: [&str; 12] = [
+    "#7f3b08", "#b35806", "#e08214", "#fdb863", "#8073ac", "#1b7837", "#2166ac", "#67a9cf", "#d6604d", "#542788",
+    "#4d4d4d", "#01665e",
+];
+
+/// An architecture's colour: its place in the catalogue.
+pub fn color_of(catalog: &crate::design::catalog::ArchitectureCatalog, id: &str) -> &'static str {
+    catalog.architectures.iter().position(|a| a.id == id).map_or("#999999", |i| PALETTE[i % PALETTE.len()])
+}
+
+/// Round ticks covering [lo, hi]: a step of 1, 2 or 5 × 10ⁿ giving about `target` intervals;
+/// returns the ticks (the first ≤ lo, the last ≥ hi) and the step.
+pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64) {
+    let (lo, hi) =
+        if hi - lo > 1e-12 && lo.is_finite() && hi.is_finite() { (lo, hi) } else { (lo.min(0.0), lo.max(0.0) + 1.0) };
+    let raw = (hi - lo) / target.max(1) as f64;
+    let magnitude = 10f64.powf(raw.log10().floor());
+    let step =
+        [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * magnitude).find(|s| *s >= raw * 0.999).unwrap_or(10.0 * magnitude);
+    let first = (lo / step).floor() as i64;
+    let last = (hi / step).ceil() as i64;
+    ((first..=last).map(|k| k as f64 * step).collect(), step)
+}
+
+/// A tick label with as many decimals as the step needs (0.5 → "0.5", 20 → "20").
+pub fn tick_label(v: f64, step: f64) -> String {
+    let decimals = if step >= 1.0 { 0 } else { (-step.log10()).ceil() as usize };
+    let t = format!("{v:.decimals$}");
+    if t.starts_with('-') && t.trim_start_matches(['-', '0', '.']).is_empty() { t[1..].to_string() } else { t }
+}
+
+fn data_range(lines: &[(String, &[f64], &str)]) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (_, v, _) in lines {
         for &x in v.iter() {
@@ -30,11 +70,7 @@ fn nice_range(lines: &[(String, &[f64], &str)]) -> (f64, f64) {
             }
         }
     }
-    if !lo.is_finite() || hi - lo < 1e-9 {
-        return (lo.min(0.0).max(-1.0), hi.max(1.0));
-    }
-    let pad = 0.05 * (hi - lo);
-    (if lo >= 0.0 { 0.0 } else { lo - pad }, hi + pad)
+    (lo.min(0.0), hi.max(0.0))
 }
 
 /// Downsample a polyline to at most ~2 points per pixel column, keeping extremes.
@@ -68,18 +104,23 @@ pub fn render(track: &Track, r: &RunResult) -> String {
     let p: Vec<f64> = s.p_wheel_w.iter().map(|x| x / 1e3).collect();
     let mut panels = vec![
         Panel {
-            title: "speed",
+            title: "Speed",
             unit: "km/h",
             height: 260.0,
             lines: vec![("speed limit".into(), &lim[..], "#999999"), ("speed".into(), &v[..], COLORS[0])],
         },
-        Panel { title: "power at wheel", unit: "kW", height: 180.0, lines: vec![("wheel".into(), &p[..], COLORS[1])] },
+        Panel {
+            title: "Power at the wheel",
+            unit: "kW",
+            height: 180.0,
+            lines: vec![("wheel".into(), &p[..], COLORS[1])],
+        },
     ];
     let module_power: Vec<&ddm::power::Column> =
         s.modules.iter().filter(|c| c.name.ends_with("_power_kw") && !c.name.contains("fuel_power")).collect();
     if !module_power.is_empty() {
         panels.push(Panel {
-            title: "power modules",
+            title: "Power of the modules",
             unit: "kW",
             height: 200.0,
             lines: module_power
@@ -92,15 +133,23 @@ pub fn render(track: &Track, r: &RunResult) -> String {
     let socs: Vec<&ddm::power::Column> = s.modules.iter().filter(|c| c.name.ends_with("_soc")).collect();
     if !socs.is_empty() {
         panels.push(Panel {
-            title: "state of charge",
-            unit: "–",
+            title: "State of charge",
+            unit: "0 … 1",
             height: 140.0,
             lines: socs.iter().enumerate().map(|(i, c)| (c.name.clone(), &c.values[..], COLORS[(i + 3) % 8])).collect(),
         });
     }
     let total_km = km.last().copied().unwrap_or(1.0).max(1e-3);
-    let height: f64 = 60.0 + panels.iter().map(|p| p.height + PANEL_GAP).sum::<f64>() + 40.0;
+    let names: Vec<String> = std::iter::once(track.sections.first().map(|s| s.from.clone()).unwrap_or_default())
+        .chain(track.sections.iter().map(|s| s.to.clone()))
+        .map(|id| track.station(&id).map_or(id.clone(), |s| s.name.clone()))
+        .collect();
+    // Station names stand vertically below the km ticks, so none is cut: room for the longest.
+    let longest = names.iter().map(|n| n.chars().count()).max().unwrap_or(0) as f64;
+    let below = 30.0 + 5.6 * longest + 24.0;
+    let height: f64 = 60.0 + panels.iter().map(|p| p.height + PANEL_GAP).sum::<f64>() + below;
     let x = |k: f64| LEFT + (W - LEFT - RIGHT) * k / total_km;
+    let (km_ticks, km_step) = nice_ticks(0.0, total_km, 12);
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -118,89 +167,96 @@ pub fn render(track: &Track, r: &RunResult) -> String {
     );
     let mut top = 50.0;
     for panel in &panels {
-        let (lo, hi) = nice_range(&panel.lines);
+        let (lo, hi) = data_range(&panel.lines);
+        let (ticks, step) = nice_ticks(lo, hi, 4);
+        let (lo, hi) = (ticks[0], ticks[ticks.len() - 1]);
         let h = panel.height;
         let y = |val: f64| top + h - h * (val - lo) / (hi - lo);
+        // The legend sits above the panel, outside the data.
+        for (i, (name, _, color)) in panel.lines.iter().enumerate() {
+            let lx = LEFT + 160.0 * i as f64;
+            let _ = writeln!(
+                out,
+                r#"<line x1="{lx}" x2="{}" y1="{}" y2="{}" stroke="{color}" stroke-width="2"/><text x="{}" y="{}">{}</text>"#,
+                lx + 18.0,
+                top - 8.0,
+                top - 8.0,
+                lx + 22.0,
+                top - 4.0,
+                xml_escape(name)
+            );
+        }
         let _ = writeln!(
             out,
             r##"<rect x="{LEFT}" y="{top}" width="{}" height="{h}" fill="none" stroke="#444"/>"##,
             W - LEFT - RIGHT
         );
-        for k in 0..=4 {
-            let val = lo + (hi - lo) * k as f64 / 4.0;
+        for &val in &ticks {
             let yy = y(val);
+            let stroke = if val == 0.0 && lo < 0.0 { "#555" } else { "#eee" };
             let _ = writeln!(
                 out,
-                r##"<line x1="{LEFT}" x2="{}" y1="{yy:.1}" y2="{yy:.1}" stroke="#eee"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+                r##"<line x1="{LEFT}" x2="{}" y1="{yy:.1}" y2="{yy:.1}" stroke="{stroke}"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
                 W - RIGHT,
                 LEFT - 4.0,
                 yy + 4.0,
-                fmt_tick(val)
+                tick_label(val, step)
+            );
+        }
+        for &k in km_ticks.iter().filter(|k| **k <= total_km + 1e-9) {
+            let _ = writeln!(
+                out,
+                r##"<line x1="{0:.1}" x2="{0:.1}" y1="{top}" y2="{1}" stroke="#f2f2f2"/>"##,
+                x(k),
+                top + h
             );
         }
         let _ = writeln!(
             out,
-            r#"<text x="14" y="{:.1}" transform="rotate(-90 14 {:.1})" text-anchor="middle">{} [{}]</text>"#,
+            r#"<text x="14" y="{:.1}" transform="rotate(-90 14 {:.1})" text-anchor="middle">{} ({})</text>"#,
             top + h / 2.0,
             top + h / 2.0,
             panel.title,
             panel.unit
         );
-        for (i, (name, ys, color)) in panel.lines.iter().enumerate() {
+        for (name, ys, color) in &panel.lines {
+            let _ = name;
             let _ =
                 writeln!(out, r#"<path d="{}" fill="none" stroke="{color}" stroke-width="1.2"/>"#, path(&km, ys, x, y));
-            let lx = LEFT + 10.0 + 150.0 * i as f64;
-            let _ = writeln!(
-                out,
-                r#"<line x1="{lx}" x2="{}" y1="{}" y2="{}" stroke="{color}" stroke-width="2"/><text x="{}" y="{}">{}</text>"#,
-                lx + 18.0,
-                top + 12.0,
-                top + 12.0,
-                lx + 22.0,
-                top + 16.0,
-                xml_escape(name)
-            );
         }
         top += h + PANEL_GAP;
     }
-    // Stations along the bottom axis.
-    let mut pos = 0.0;
     let bottom = top - PANEL_GAP;
-    for (i, sec) in track.sections.iter().enumerate() {
-        if i == 0 {
-            station_mark(
-                &mut out,
-                x(0.0),
-                bottom,
-                &track.station(&sec.from).map_or(sec.from.clone(), |s| s.name.clone()),
-            );
-        }
-        pos += sec.length_m() / 1e3;
-        station_mark(&mut out, x(pos), bottom, &track.station(&sec.to).map_or(sec.to.clone(), |s| s.name.clone()));
+    // km ticks along the bottom axis.
+    for &k in km_ticks.iter().filter(|k| **k <= total_km + 1e-9) {
+        let _ = writeln!(
+            out,
+            r##"<line x1="{0:.1}" x2="{0:.1}" y1="{bottom}" y2="{1}" stroke="#444"/><text x="{0:.1}" y="{2}" text-anchor="middle">{3}</text>"##,
+            x(k),
+            bottom + 5.0,
+            bottom + 17.0,
+            tick_label(k, km_step)
+        );
     }
-    let _ = writeln!(out, r#"<text x="{}" y="{}" text-anchor="middle">distance [km]</text>"#, W / 2.0, height - 6.0);
+    // Stations: a dashed line through the panels and the name standing below the ticks.
+    let mut pos = 0.0;
+    station_mark(&mut out, x(0.0), bottom, &names[0]);
+    for (i, sec) in track.sections.iter().enumerate() {
+        pos += sec.length_m() / 1e3;
+        station_mark(&mut out, x(pos), bottom, &names[i + 1]);
+    }
+    let _ = writeln!(out, r#"<text x="{}" y="{}" text-anchor="middle">Distance (km)</text>"#, W / 2.0, height - 8.0);
     out.push_str("</svg>\n");
     out
 }
 
 fn station_mark(out: &mut String, x: f64, bottom: f64, name: &str) {
+    let ty = bottom + 26.0;
     let _ = writeln!(
         out,
-        r##"<line x1="{x:.1}" x2="{x:.1}" y1="50" y2="{bottom}" stroke="#bbb" stroke-dasharray="2,3"/><text x="{x:.1}" y="{}" transform="rotate(35 {x:.1} {})" font-size="9">{}</text>"##,
-        bottom + 12.0,
-        bottom + 12.0,
+        r##"<line x1="{x:.1}" x2="{x:.1}" y1="50" y2="{bottom}" stroke="#bbb" stroke-dasharray="2,3"/><text x="{x:.1}" y="{ty}" transform="rotate(90 {x:.1} {ty})" font-size="9" dominant-baseline="middle">{}</text>"##,
         xml_escape(name)
     );
-}
-
-fn fmt_tick(v: f64) -> String {
-    if v.abs() >= 100.0 {
-        format!("{v:.0}")
-    } else if v.abs() >= 1.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.2}")
-    }
 }
 
 fn xml_escape(s: &str) -> String {
@@ -212,8 +268,23 @@ pub fn write_profile(track: &Track, r: &RunResult, path: &Path) -> anyhow::Resul
     ddm::atomic::write(path, svg.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The Pareto front of one track: every feasible design evaluated (grey) and the front,
-/// coloured by architecture, over the first two objectives.
+/// An objective's axis title in words, with its unit.
+pub fn objective_title(name: &str) -> String {
+    match name {
+        "lcc_eur_per_km" => "Life-cycle cost (€ per train-km)".into(),
+        "co2_wtw_kg_per_km" => "CO₂ well-to-wheel (kg per train-km)".into(),
+        "co2_ttw_kg_per_km" => "CO₂ tank-to-wheel (kg per train-km)".into(),
+        "energy_cost_eur_per_km" => "Energy cost (€ per train-km)".into(),
+        "energy_kwh_per_km" => "Energy (kWh per train-km)".into(),
+        "mass_t" => "Vehicle mass (t)".into(),
+        "volume_m3" => "Propulsion volume (m³)".into(),
+        other => other.replace('_', " "),
+    }
+}
+
+/// The Pareto front of one track over the first two objectives: every feasible design
+/// evaluated (grey) and the front coloured by architecture (fixed colours, catalogue order);
+/// a third objective is the markers' size, with its scale in the legend.
 pub fn write_pareto(
     space: &crate::design::framework::DesignSpace,
     objectives: &[String],
@@ -221,12 +292,13 @@ pub fn write_pareto(
     front: &[crate::optimize::DesignRow],
     path: &Path,
 ) -> anyhow::Result<()> {
-    let (w, h, left, bottom, top, right) = (1100.0, 610.0, 80.0, 60.0, 50.0, 400.0);
-    let feasible: Vec<&optim::Individual> = designs
-        .iter()
-        .map(|r| &r.individual)
-        .filter(|i| i.feasible() && i.eval.objectives.iter().all(|f| f.is_finite()))
-        .collect();
+    // The legend column is wide enough for the longest catalogue name at 11 px (≈ 6 px a letter).
+    let longest = space.catalog.architectures.iter().map(|a| a.name.chars().count()).max().unwrap_or(20) as f64;
+    let right = (60.0 + 6.2 * longest).max(330.0);
+    let (w, h, left, bottom, top) = (770.0 + right, 640.0, 90.0, 70.0, 50.0);
+    let finite = |i: &optim::Individual| i.eval.objectives.iter().all(|f| f.is_finite());
+    let feasible: Vec<&optim::Individual> =
+        designs.iter().map(|r| &r.individual).filter(|i| i.feasible() && finite(i)).collect();
     let all: Vec<&optim::Individual> = feasible.iter().copied().chain(front.iter().map(|r| &r.individual)).collect();
     let range = |k: usize| {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -234,15 +306,21 @@ pub fn write_pareto(
             lo = lo.min(i.eval.objectives[k]);
             hi = hi.max(i.eval.objectives[k]);
         }
-        if !lo.is_finite() || hi - lo < 1e-12 {
-            (lo.min(0.0), lo.max(0.0) + 1.0)
-        } else {
-            (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
-        }
+        nice_ticks(lo, hi, 6)
     };
-    let ((x0, x1), (y0, y1)) = (range(0), range(1));
+    let ((xt, xs), (yt, ys)) = (range(0), range(1));
+    let (x0, x1, y0, y1) = (xt[0], xt[xt.len() - 1], yt[0], yt[yt.len() - 1]);
     let x = |v: f64| left + (w - left - right) * (v - x0) / (x1 - x0);
     let y = |v: f64| h - bottom - (h - top - bottom) * (v - y0) / (y1 - y0);
+    // The third objective as marker radius, 3 … 9 px over the front's range.
+    let third = (objectives.len() > 2).then(|| {
+        let v: Vec<f64> = front.iter().map(|r| r.individual.eval.objectives[2]).collect();
+        (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    });
+    let radius = |i: &optim::Individual| match third {
+        Some((lo, hi)) if hi > lo => 3.0 + 6.0 * (i.eval.objectives[2] - lo) / (hi - lo),
+        _ => 5.0,
+    };
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -251,7 +329,7 @@ pub fn write_pareto(
     let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let _ = writeln!(
         out,
-        r#"<text x="{left}" y="20" font-size="14">{}</text><text x="{left}" y="36">Pareto front: {} designs evaluated, {} non-dominated over {} objectives (the first two shown)</text>"#,
+        r#"<text x="{left}" y="20" font-size="14">{}</text><text x="{left}" y="36">Pareto front: {} designs evaluated, {} non-dominated over {} objectives</text>"#,
         xml_escape(&space.track.name),
         designs.len(),
         front.len(),
@@ -263,35 +341,39 @@ pub fn write_pareto(
         w - left - right,
         h - top - bottom
     );
-    for k in 0..=4 {
-        let (vx, vy) = (x0 + (x1 - x0) * k as f64 / 4.0, y0 + (y1 - y0) * k as f64 / 4.0);
+    for &v in &xt {
         let _ = writeln!(
             out,
-            r#"<text x="{:.1}" y="{}" text-anchor="middle">{}</text>"#,
-            x(vx),
+            r##"<line x1="{0:.1}" x2="{0:.1}" y1="{top}" y2="{1}" stroke="#eee"/><text x="{0:.1}" y="{2}" text-anchor="middle">{3}</text>"##,
+            x(v),
+            h - bottom,
             h - bottom + 16.0,
-            fmt_tick(vx)
+            tick_label(v, xs)
         );
+    }
+    for &v in &yt {
         let _ = writeln!(
             out,
-            r#"<text x="{}" y="{:.1}" text-anchor="end">{}</text>"#,
-            left - 4.0,
-            y(vy) + 4.0,
-            fmt_tick(vy)
+            r##"<line x1="{left}" x2="{0}" y1="{1:.1}" y2="{1:.1}" stroke="#eee"/><text x="{2}" y="{3:.1}" text-anchor="end">{4}</text>"##,
+            w - right,
+            y(v),
+            left - 6.0,
+            y(v) + 4.0,
+            tick_label(v, ys)
         );
     }
     let _ = writeln!(
         out,
         r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
         left + (w - left - right) / 2.0,
-        h - 16.0,
-        xml_escape(&objectives[0])
+        h - bottom + 40.0,
+        xml_escape(&objective_title(&objectives[0]))
     );
     let _ = writeln!(
         out,
-        r#"<text x="16" y="{0}" transform="rotate(-90 16 {0})" text-anchor="middle">{1}</text>"#,
+        r#"<text x="20" y="{0}" transform="rotate(-90 20 {0})" text-anchor="middle">{1}</text>"#,
         top + (h - top - bottom) / 2.0,
-        xml_escape(&objectives[1])
+        xml_escape(&objective_title(&objectives[1]))
     );
     for i in &feasible {
         let _ = writeln!(
@@ -307,26 +389,79 @@ pub fn write_pareto(
         if !legend.contains(&a) {
             legend.push(a);
         }
-        let color = COLORS[legend.iter().position(|&l| l == a).unwrap_or(0) % COLORS.len()];
+        let color = PALETTE[a % PALETTE.len()];
         let _ = writeln!(
             out,
-            r#"<circle cx="{:.1}" cy="{:.1}" r="4" fill="{color}"/>"#,
+            r#"<circle cx="{:.1}" cy="{:.1}" r="{:.1}" fill="{color}" fill-opacity="0.85" stroke="white" stroke-width="0.5"/>"#,
             x(i.eval.objectives[0]),
-            y(i.eval.objectives[1])
+            y(i.eval.objectives[1]),
+            radius(i)
         );
     }
+    // The legend, outside the data, in catalogue order.
+    legend.sort_unstable();
+    let lx = w - right + 20.0;
+    let _ = writeln!(out, r#"<text x="{lx}" y="{}">On the front (colour: architecture)</text>"#, top + 4.0);
     for (k, a) in legend.iter().enumerate() {
-        let ly = top + 16.0 + 18.0 * k as f64;
+        let ly = top + 24.0 + 18.0 * k as f64;
         let _ = writeln!(
             out,
-            r#"<circle cx="{}" cy="{ly}" r="4" fill="{}"/><text x="{}" y="{}">{}</text>"#,
-            w - right + 16.0,
-            COLORS[k % COLORS.len()],
-            w - right + 26.0,
+            r#"<circle cx="{}" cy="{ly}" r="5" fill="{}"/><text x="{}" y="{}">{}</text>"#,
+            lx + 5.0,
+            PALETTE[a % PALETTE.len()],
+            lx + 16.0,
             ly + 4.0,
             xml_escape(&space.catalog.architectures[*a].name)
         );
     }
+    let ly = top + 24.0 + 18.0 * legend.len() as f64 + 20.0;
+    let _ = writeln!(
+        out,
+        r##"<circle cx="{}" cy="{ly}" r="2" fill="#cccccc"/><text x="{}" y="{}">every feasible design evaluated</text>"##,
+        lx + 5.0,
+        lx + 16.0,
+        ly + 4.0
+    );
+    if let Some((lo, hi)) = third {
+        let ly = ly + 30.0;
+        let _ = writeln!(
+            out,
+            r##"<text x="{lx}" y="{ly}">Marker size: {}</text><circle cx="{}" cy="{}" r="3" fill="#777"/><text x="{}" y="{}">{lo:.1}</text><circle cx="{}" cy="{}" r="9" fill="#777"/><text x="{}" y="{}">{hi:.1}</text>"##,
+            xml_escape(&objective_title(&objectives[2])),
+            lx + 8.0,
+            ly + 18.0,
+            lx + 20.0,
+            ly + 22.0,
+            lx + 78.0,
+            ly + 18.0,
+            lx + 92.0,
+            ly + 22.0
+        );
+    }
     out.push_str("</svg>\n");
     ddm::atomic::write(path, out.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_round_and_cover_the_range() {
+        // By hand: 57.8 … 116 in about 6 steps: step 10, from 50 to 120.
+        let (t, step) = nice_ticks(57.8, 116.0, 6);
+        assert_eq!(step, 10.0);
+        assert_eq!((t[0], *t.last().unwrap()), (50.0, 120.0));
+        // −643 … 901: the raw step 257 lies between 2 × 100 and 5 × 100, so 500.
+        let (t, step) = nice_ticks(-643.0, 901.0, 6);
+        assert_eq!(step, 500.0);
+        assert_eq!((t[0], *t.last().unwrap()), (-1000.0, 1000.0));
+        assert!(t.contains(&0.0), "a zero line for powers");
+        let (_, step) = nice_ticks(0.0, 129.7, 12);
+        assert_eq!(step, 20.0);
+        assert_eq!(tick_label(0.5, 0.5), "0.5");
+        assert_eq!(tick_label(20.0, 20.0), "20");
+        assert_eq!(tick_label(-0.0, 0.2), "0.0");
+        assert_eq!(tick_label(1.25, 0.05), "1.25");
+    }
 }
