@@ -102,6 +102,7 @@ fn read_best(results: &Path) -> anyhow::Result<BTreeMap<String, (String, Vec<Bes
     for (r, t) in parts {
         let key = |p: &Path, k: &str| p.file_name().map(|n| n.to_string_lossy().trim_start_matches(k).to_string());
         let (Some(region), Some(track)) = (key(&r, "region="), key(&t, "track=")) else { continue };
+        crate::output::parquet::check_schema(&t.join("part-0.parquet"))?;
         let df = read_parquet(&t.join("part-0.parquet"))?;
         let ctx = || format!("{}", t.join("part-0.parquet").display());
         let arch = str_col(&df, "architecture").with_context(ctx)?;

@@ -2,7 +2,8 @@
 //! dataset, pandas and DuckDB — with the types it means (booleans, integers, categories,
 //! lists), and the time-series CSV reads with the Parquet's types. The readers are Python
 //! packages pinned in tests/readers/requirements.txt; `make test` installs them into
-//! target/py and sets TORPA_PYTHON. Without it this test says so and does nothing.
+//! target/py and sets TORPA_PYTHON. Without it this test says so and does nothing. With the
+//! sample data it also runs the README's "Reading the results" snippets.
 
 use std::path::PathBuf;
 
@@ -81,6 +82,32 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
             "bool": ["clipped"], "int": ["stations_n", "unroutable_pairs"], "category": ["source", "timetable"],
             "list": ["stations", "route_ids", "source_checksums"]}));
         tables.push(serde_json::json!({"name": "stations", "path": out.join("stations.parquet"), "hive": false}));
+        // The README's snippets, run from a folder laid out as they expect (out/results,
+        // out/tracks/heidelberg), over the lauf tracks optimised briefly.
+        let analyst = dir.join("analyst");
+        std::fs::create_dir_all(analyst.join("out/tracks")).unwrap();
+        std::os::unix::fs::symlink(&out, analyst.join("out/tracks/heidelberg")).unwrap();
+        let o = torpa(&[
+            "batch",
+            "--tracks",
+            out.to_str().unwrap(),
+            "--out",
+            analyst.join("out/results").to_str().unwrap(),
+            "--population",
+            "40",
+            "--generations",
+            "3",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = std::process::Command::new(&python)
+            .arg(root().join("tests/readers/readme_snippets.py"))
+            .arg(root().join("README.md"))
+            .current_dir(&analyst)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        println!("{text}");
+        assert!(o.status.success(), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
     }
     let spec = serde_json::json!({
         "tables": tables,

@@ -49,3 +49,54 @@ pub fn string_lists(name: &str, rows: &[Vec<String>]) -> polars::prelude::Column
     let lists: Vec<Series> = rows.iter().map(|r| Series::new("".into(), r.as_slice())).collect();
     Column::new(name.into(), lists)
 }
+
+/// The torpa schema version a Parquet file says it follows (`torpa:schema`), if any: files
+/// written before version 2 carry none.
+pub fn schema_version(path: &std::path::Path) -> anyhow::Result<Option<String>> {
+    use polars::prelude::{ParquetReader, SerReader};
+    let f = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+    let mut r = ParquetReader::new(f);
+    let md = r.get_metadata().map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+    Ok(md
+        .key_value_metadata()
+        .as_ref()
+        .and_then(|kv| kv.iter().find(|k| k.key == "torpa:schema"))
+        .and_then(|k| k.value.clone()))
+}
+
+/// An error unless `path` follows this build's table schema, naming both versions and what to do.
+pub fn check_schema(path: &std::path::Path) -> anyhow::Result<()> {
+    match schema_version(path)? {
+        Some(v) if v == SCHEMA_VERSION => Ok(()),
+        found => anyhow::bail!(
+            "{}: written under torpa table schema {}, this build reads schema {SCHEMA_VERSION}: rerun torpa batch into this folder (it rebuilds tracks of an older schema) or into a new one",
+            path.display(),
+            found.map_or("1 (before schema versions)".to_string(), |v| v)
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polars::prelude::{Column, ParquetWriter};
+
+    #[test]
+    fn a_file_of_an_older_schema_is_named_as_such() {
+        let dir = std::env::temp_dir().join(format!("torpa-schema-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut df = DataFrame::new(1, vec![Column::new("x".into(), [1.0])]).unwrap();
+        let ours = dir.join("ours.parquet");
+        std::fs::write(&ours, encode(&mut df, "test").unwrap()).unwrap();
+        assert_eq!(schema_version(&ours).unwrap().as_deref(), Some(SCHEMA_VERSION));
+        check_schema(&ours).unwrap();
+        // As written before schema versions: polars' plain writer.
+        let old = dir.join("old.parquet");
+        let mut bytes = Vec::new();
+        ParquetWriter::new(&mut bytes).finish(&mut df).unwrap();
+        std::fs::write(&old, bytes).unwrap();
+        let e = check_schema(&old).unwrap_err().to_string();
+        assert!(e.contains("schema 1 (before schema versions)") && e.contains("reads schema 2"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
