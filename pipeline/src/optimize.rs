@@ -92,6 +92,11 @@ pub struct BatchArgs {
     /// Number of shards when the index comes from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID.
     #[arg(long)]
     shards: Option<usize>,
+    /// After the batch, summarise the region into this folder (`torpa summarize` over
+    /// `--tracks` and `--out`); for an unsharded batch — sharded ones summarise in a step
+    /// after all shards.
+    #[arg(long)]
+    summary: Option<PathBuf>,
     #[command(flatten)]
     settings: Settings,
 }
@@ -260,6 +265,18 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         seconds = format!("{:.1}", started.elapsed().as_secs_f64()),
         "batch done"
     );
+    if let Some(dir) = &args.summary {
+        if shards > 1 {
+            bail!("--summary with --shard/--shards: summarise after all shards (torpa summarize)");
+        }
+        let summary =
+            crate::summarize::Args { tracks: args.tracks.clone(), results: args.out.clone(), out: dir.clone() };
+        match crate::summarize::run(&summary, &inputs.catalog) {
+            // Unreadable tracks were counted as failed tracks above.
+            Err(e) if e.downcast_ref::<crate::exit::PartialFailure>().is_some() => {}
+            other => other?,
+        }
+    }
     if failed > 0 {
         return Err(crate::exit::PartialFailure {
             failed,

@@ -23,12 +23,12 @@ pub struct Args {
     /// Folder of track XML files (with `index.parquet` and `paths.geojson` when `torpa tracks`
     /// built it).
     #[arg(long)]
-    tracks: PathBuf,
+    pub tracks: PathBuf,
     /// Results folder of `torpa optimize` / `torpa batch` (its `best/` table is read).
     #[arg(long)]
-    results: PathBuf,
+    pub results: PathBuf,
     #[arg(long)]
-    out: PathBuf,
+    pub out: PathBuf,
 }
 
 /// The architecture the diesel saving is counted against: today's diesel multiple unit.

@@ -97,8 +97,18 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
             "40",
             "--generations",
             "3",
+            "--summary",
+            analyst.join("summary").to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // The batch's summary step: one row per lauf track.
+        let summary = analyst.join("summary/summary.parquet");
+        let rows = polars::prelude::SerReader::finish(polars::prelude::ParquetReader::new(
+            std::fs::File::open(&summary).unwrap(),
+        ))
+        .unwrap()
+        .height();
+        assert_eq!(rows, crate::tracks::xml_files(&out).len());
         let o = std::process::Command::new(&python)
             .arg(root().join("tests/readers/readme_snippets.py"))
             .arg(root().join("README.md"))
