@@ -103,11 +103,9 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         // The batch's summary step: one row per lauf track.
         let summary = analyst.join("summary/summary.parquet");
-        let rows = polars::prelude::SerReader::finish(polars::prelude::ParquetReader::new(
-            std::fs::File::open(&summary).unwrap(),
-        ))
-        .unwrap()
-        .height();
+        use polars::prelude::SerReader;
+        let rows =
+            polars::prelude::ParquetReader::new(std::fs::File::open(&summary).unwrap()).finish().unwrap().height();
         assert_eq!(rows, crate::tracks::xml_files(&out).len());
         let o = std::process::Command::new(&python)
             .arg(root().join("tests/readers/readme_snippets.py"))
