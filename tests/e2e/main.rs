@@ -6,6 +6,7 @@ use std::process::Command;
 use polars::prelude::*;
 
 mod container;
+mod deploy;
 mod design_sanity;
 mod optimize;
 mod readers;
