@@ -11,7 +11,7 @@ CARGO ?= cargo
 # Written as if/elif so that root never gets sudo: `a || b && c` is `(a || b) && c` in sh.
 SUDO := $(shell if [ "$$(id -u)" = 0 ]; then :; elif command -v sudo >/dev/null; then echo sudo; fi)
 
-.PHONY: deps pyenv build demo test bench tracks fmt clean
+.PHONY: deps pyenv build demo test bench tracks nightly fmt clean
 
 # One debug build for demo, tracks and test: `cargo build -p torpa` resolves other features than
 # `cargo test --workspace --all-targets` (dev-dependencies unify features), which compiled
@@ -66,6 +66,31 @@ tracks: $(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps)
 	$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),$(CARGO) run --release -p torpa --) \
 	  tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
 	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}})
+
+# The nightly DAG on one machine, the same three steps as deploy/ (Argo, Slurm): the region's
+# tracks once (exit 3 — some lines failed for data reasons — goes on), the optimisation as
+# SHARDS local worker processes (rayon's threads shared out), then the summary. Exits 3 when a
+# step recorded data failures, 1 when one failed outright.
+#   make nightly REGION=heidelberg SHARDS=3 [NIGHTLY_OUT=dir] [OPTIMIZE_FLAGS="--population 40"]
+#   [TORPA_BIN=path: a torpa already built]
+SHARDS ?= 2
+NIGHTLY_OUT ?= out/nightly/$(REGION)
+OPTIMIZE_FLAGS ?=
+TORPA_BIN ?=
+nightly: $(if $(TORPA_BIN),,$(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps))
+	@set -u; \
+	torpa="$(or $(TORPA_BIN),$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),$(CARGO) run -q --release -p torpa --))"; \
+	tracks="$(NIGHTLY_OUT)/tracks/$(REGION)"; results="$(NIGHTLY_OUT)/results"; worst=0; \
+	note() { rc=$$1; if [ $$rc = 3 ]; then worst=3; elif [ $$rc != 0 ]; then echo "make nightly: $$2 failed (exit $$rc)"; exit $$rc; fi; }; \
+	$$torpa tracks --region config/regions/$(REGION).toml --cache $(NIGHTLY_OUT)/cache --out $$tracks \
+	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}}); note $$? tracks; \
+	threads=$$(( $$(nproc) / $(SHARDS) )); [ $$threads -ge 1 ] || threads=1; pids=""; \
+	for i in $$(seq 0 $$(( $(SHARDS) - 1 ))); do \
+	  RAYON_NUM_THREADS=$$threads $$torpa batch --tracks $$tracks --out $$results --shard $$i/$(SHARDS) $(OPTIMIZE_FLAGS) & pids="$$pids $$!"; \
+	done; \
+	for p in $$pids; do wait $$p; note $$? "a shard"; done; \
+	$$torpa summarize --tracks $$tracks --results $$results --out $(NIGHTLY_OUT)/summary; note $$? summarize; \
+	echo "make nightly: $(NIGHTLY_OUT)/summary/summary.md"; exit $$worst
 
 # Every benchmark (BENCHMARKS.md): the driving model, one optimisation, track generation.
 # TORPA_BENCH_PBF=FILE measures the OSM stage on a large input (pipeline/benches/osm_large_input.py).

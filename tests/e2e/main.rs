@@ -8,6 +8,7 @@ use polars::prelude::*;
 mod container;
 mod deploy;
 mod design_sanity;
+mod nightly;
 mod optimize;
 mod readers;
 mod setup;
