@@ -20,6 +20,8 @@ RUN apt-get update \
 RUN useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin torpa \
  && mkdir -p /data && chown torpa /data
 COPY --from=build /src/target/release/torpa /usr/local/bin/torpa
+# The region configs the nightly's tracks step reads (deploy/).
+COPY config/regions /etc/torpa/regions
 USER 10001
 WORKDIR /data
 ENTRYPOINT ["/usr/local/bin/torpa"]
