@@ -71,8 +71,9 @@ pub struct Limits {
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InnerLoop {
-    /// Relative change of the fuel per km at which the loop has converged.
-    pub tolerance: f64,
+    /// The loop has converged when the day's fuel it carries differs from what the run burnt
+    /// by at most this share of the vehicle's mass.
+    pub fuel_mass_tolerance: f64,
     /// |end − start| of each storage, as a share of its usable window, at which a run counts
     /// as charge-neutral.
     pub charge_tolerance: f64,

@@ -545,7 +545,8 @@ impl DesignSpace {
     /// the fuel the last run needed for a day, and — for a train whose storage is recharged
     /// on board (hybrids, fuel cell + buffer) — from the storage state the last run ended
     /// in, as the next run of a day's service would. It has converged when the fuel changes
-    /// by at most `inner_loop.tolerance` and every storage ends within
+    /// the day's fuel by at most `inner_loop.fuel_mass_tolerance` of the vehicle's mass and
+    /// every storage ends within
     /// `inner_loop.charge_tolerance` of its usable window of where it started. What the run
     /// still took out of its storage is then refilled at the cost of the source that would
     /// refill it ([`ChargeBalance`]). A plug-in train starts each run full, and its grid
@@ -570,26 +571,29 @@ impl DesignSpace {
         let (mut change, mut gap) = (f64::INFINITY, f64::INFINITY);
         let mut last: Option<(ddm::RunResult, Vehicle, ChargeBalance)> = None;
         let mut failure: Option<(&str, f64)> = None;
-        let (_, mut bill) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
+        let mut bill = None;
         while iterations < cfg.inner_loop.max_iterations {
             iterations += 1;
             let (vehicle, b) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
-            bill = b;
+            let b = bill.insert(b);
             match ddm::simulate(&track, &vehicle, Strategy::MinimumTime, &opts) {
                 Ok(r) => {
-                    let balance = ChargeBalance::of(&r, &bill, plug_in);
+                    let balance = ChargeBalance::of(&r, b, plug_in);
                     let fuel_kg = (r.diesel_fuel_l + balance.refill_diesel_l) * diesel_kg_per_l
                         + r.hydrogen_kg
                         + balance.refill_hydrogen_kg;
                     let new = fuel_kg / distance_km;
-                    change = if new > 0.0 { (new - guess).abs() / new } else { 0.0 };
+                    // What a wrong guess changes is the mass carried: the loop has converged
+                    // when the day's fuel it would add or take away is a small share of the
+                    // vehicle's mass (its effect on the fuel burnt is smaller still).
+                    change = (new - guess).abs() * cfg.service.daily_range_km / vehicle.mass_kg;
                     gap = if plug_in { 0.0 } else { balance.gap };
                     guess = new;
                     if !plug_in {
                         start = balance.end;
                     }
                     last = Some((r, vehicle, balance));
-                    if change <= cfg.inner_loop.tolerance && gap <= cfg.inner_loop.charge_tolerance {
+                    if change <= cfg.inner_loop.fuel_mass_tolerance && gap <= cfg.inner_loop.charge_tolerance {
                         converged = true;
                         break;
                     }
@@ -601,6 +605,10 @@ impl DesignSpace {
                 }
             }
         }
+        let bill = match bill {
+            Some(b) => b,
+            None => self.vehicle(d, guess * cfg.service.daily_range_km, &start)?.1,
+        };
         let mut g = [0.0; 8];
         let mut extra = Extra::unknown();
         extra.fuel_kg_per_km = guess;
@@ -651,7 +659,7 @@ impl DesignSpace {
             0.0
         };
         g[6] = gap - cfg.inner_loop.charge_tolerance;
-        g[7] = change - cfg.inner_loop.tolerance;
+        g[7] = change - cfg.inner_loop.fuel_mass_tolerance;
         let b = &r.books;
         let grid_j = b.external_in_j - b.external_out_j + balance.refill_grid_j;
         // What the storages still differ by after the refill: a surplus (end above start).
@@ -1006,7 +1014,7 @@ mod tests {
                 assert!(unpaid(r) <= 1e-12);
             }
             // Fuel or hydrogen: the same periodic run from either end, to the loops' tolerances
-            // (0.5 % fuel, 1 % of the window refilled at ≈ 40 % efficiency).
+            // (0.1 % of the mass carried, 1 % of the window refilled at ≈ 40 % efficiency).
             let fuel = |r: &DesignResult| get(r, "diesel_l") + get(r, "hydrogen_kg");
             let diff = (fuel(&empty) - fuel(&full)).abs() / fuel(&full);
             assert!(diff < 0.015, "{arch}: {:.2} % apart", diff * 100.0);
