@@ -219,28 +219,46 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} tracks, {elapsed} (eta {eta}) {msg}")
             .expect("valid template"),
     );
-    // Each track is logged when it finishes, not when the shard does.
-    let results: Vec<(PathBuf, anyhow::Result<Outcome>)> = mine
-        .par_iter()
-        .map(|p| {
-            let r = (|| {
-                let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-                optimize_track(&p.display().to_string(), &bytes, &region, &inputs, &args.out, true, false)
-            })();
-            bar.suspend(|| match &r {
-                Ok(o) if o.skipped => tracing::info!(track = %o.track_id, "unchanged inputs, skipped"),
-                Ok(o) => tracing::info!(
-                    track = %o.track_id,
-                    designs = o.designs,
-                    pareto = o.pareto,
-                    seconds = format!("{:.1}", o.seconds),
-                    "optimised"
-                ),
-                Err(e) => tracing::warn!(track = %p.display(), "failed: {e:#}"),
+    // At most four tracks per rayon thread in flight, each pulled by a plain thread and run in
+    // the rayon pool (architectures, then designs, in parallel). Tracks as rayon tasks let a
+    // thread waiting inside one track steal whole other tracks: a shard then held its
+    // tracks' designs all at once (4.4 GB for 305 tracks). Measured on 40 tracks: unbounded
+    // 65 s / 765 MB, one at a time 74 s / 89 MB, four per thread 65 s / 235 MB. Each track is
+    // logged when it finishes, not when the shard does.
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<anyhow::Result<Outcome>>>> =
+        mine.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..(4 * rayon::current_num_threads()).min(mine.len()).max(1) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(p) = mine.get(i) else { break };
+                    let r = (|| {
+                        let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+                        optimize_track(&p.display().to_string(), &bytes, &region, &inputs, &args.out, true, false)
+                    })();
+                    bar.suspend(|| match &r {
+                        Ok(o) if o.skipped => tracing::info!(track = %o.track_id, "unchanged inputs, skipped"),
+                        Ok(o) => tracing::info!(
+                            track = %o.track_id,
+                            designs = o.designs,
+                            pareto = o.pareto,
+                            seconds = format!("{:.1}", o.seconds),
+                            "optimised"
+                        ),
+                        Err(e) => tracing::warn!(track = %p.display(), "failed: {e:#}"),
+                    });
+                    bar.inc(1);
+                    *slots[i].lock().expect("a track's slot") = Some(r);
+                }
             });
-            bar.inc(1);
-            (p.clone(), r)
-        })
+        }
+    });
+    let results: Vec<(PathBuf, anyhow::Result<Outcome>)> = mine
+        .iter()
+        .zip(slots)
+        .map(|(p, slot)| (p.clone(), slot.into_inner().expect("a track's slot").expect("every track ran")))
         .collect();
     bar.finish_and_clear();
     let (mut done, mut skipped, mut failed) = (0, 0, 0);

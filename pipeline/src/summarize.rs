@@ -63,6 +63,17 @@ struct Row {
     baseline: Option<Best>,
 }
 
+impl Row {
+    /// What the cheapest zero-emission design costs over the cheapest, €/train-km.
+    fn premium(&self) -> Option<f64> {
+        Some(self.zero.as_ref()?.lcc_eur_per_km? - self.best.as_ref()?.lcc_eur_per_km?)
+    }
+    /// CO₂ the recommendation saves against the diesel baseline, t a year.
+    fn co2_saving(&self) -> Option<f64> {
+        Some(self.baseline.as_ref()?.co2_wtw_t_per_year? - self.best.as_ref()?.co2_wtw_t_per_year?)
+    }
+}
+
 fn str_col(df: &DataFrame, name: &str) -> anyhow::Result<Vec<Option<String>>> {
     let c = df.column(name).with_context(|| format!("no column {name}"))?.cast(&DataType::String)?;
     let c = c.str()?;
@@ -306,18 +317,12 @@ fn table(rows: &[Row], ids: &[&str]) -> anyhow::Result<DataFrame> {
         "zero_emission_lcc_eur_per_km".into(),
         opt(&|r| r.zero.as_ref().and_then(|b| b.lcc_eur_per_km)),
     ));
-    cols.push(Column::new(
-        "zero_emission_premium_eur_per_km".into(),
-        opt(&|r| Some(r.zero.as_ref()?.lcc_eur_per_km? - r.best.as_ref()?.lcc_eur_per_km?)),
-    ));
+    cols.push(Column::new("zero_emission_premium_eur_per_km".into(), opt(&Row::premium)));
     cols.push(Column::new(
         "diesel_baseline_co2_wtw_t_per_year".into(),
         opt(&|r| r.baseline.as_ref().and_then(|b| b.co2_wtw_t_per_year)),
     ));
-    cols.push(Column::new(
-        "co2_saving_vs_diesel_t_per_year".into(),
-        opt(&|r| Some(r.baseline.as_ref()?.co2_wtw_t_per_year? - r.best.as_ref()?.co2_wtw_t_per_year?)),
-    ));
+    cols.push(Column::new("co2_saving_vs_diesel_t_per_year".into(), opt(&Row::co2_saving)));
     cols.push(string_lists(
         "best_charger_stations",
         &rows.iter().map(|r| charger_stations(r.best.as_ref(), &r.info.track)).collect::<Vec<_>>(),
@@ -337,10 +342,7 @@ fn markdown(rows: &[Row], missing: &[String]) -> String {
         *per.entry(r.best.as_ref().map_or("none feasible", |b| b.architecture.as_str())).or_default() += 1;
     }
     let zero_best = rows.iter().filter(|r| r.best.as_ref().is_some_and(|b| b.zero_emission)).count();
-    let saving: f64 = rows
-        .iter()
-        .filter_map(|r| Some(r.baseline.as_ref()?.co2_wtw_t_per_year? - r.best.as_ref()?.co2_wtw_t_per_year?))
-        .sum();
+    let saving: f64 = rows.iter().filter_map(Row::co2_saving).sum();
     let _ = writeln!(md, "- tracks: {} ({km:.1} track-km)", rows.len());
     let _ = writeln!(md, "- recommended (lowest life-cycle cost of the feasible designs):");
     for (a, n) in &per {
@@ -361,8 +363,7 @@ fn markdown(rows: &[Row], missing: &[String]) -> String {
         let describe = |b: &Option<Best>| {
             b.as_ref().map_or("none feasible".to_string(), |b| format!("{} ({})", b.architecture, sizes_text(b)))
         };
-        let premium = (|| Some(r.zero.as_ref()?.lcc_eur_per_km? - r.best.as_ref()?.lcc_eur_per_km?))();
-        let saved = (|| Some(r.baseline.as_ref()?.co2_wtw_t_per_year? - r.best.as_ref()?.co2_wtw_t_per_year?))();
+        let (premium, saved) = (r.premium(), r.co2_saving());
         let chargers = charger_stations(r.best.as_ref(), &r.info.track);
         let _ = writeln!(
             md,
@@ -417,8 +418,10 @@ fn geojson(
     let features: Vec<serde_json::Value> = rows
         .iter()
         .map(|r| {
-            let lines: Vec<Vec<[f64; 2]>> =
-                lines_of(r, paths).into_iter().map(|l| l.into_iter().map(|p| [round(p[0]), round(p[1])]).collect()).collect();
+            let lines: Vec<Vec<[f64; 2]>> = lines_of(r, paths)
+                .into_iter()
+                .map(|l| l.into_iter().map(|p| [round(p[0]), round(p[1])]).collect())
+                .collect();
             let arch = r.best.as_ref().map(|b| b.architecture.clone());
             serde_json::json!({
                 "type": "Feature",
@@ -429,7 +432,7 @@ fn geojson(
                     "best_sizes": r.best.as_ref().map(sizes_text),
                     "best_lcc_eur_per_km": r.best.as_ref().and_then(|b| b.lcc_eur_per_km),
                     "best_zero_emission_architecture": r.zero.as_ref().map(|b| b.architecture.clone()),
-                    "zero_emission_premium_eur_per_km": (|| Some(r.zero.as_ref()?.lcc_eur_per_km? - r.best.as_ref()?.lcc_eur_per_km?))(),
+                    "zero_emission_premium_eur_per_km": r.premium(),
                     "stroke": arch.as_deref().map_or("#999999", |a| color_of(catalog, a)),
                 },
             })

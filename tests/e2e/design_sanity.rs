@@ -187,15 +187,7 @@ fn heidelberg_default_batch_is_sane() {
     assert_eq!(cheapest.len(), files.len());
     // The region's summary recommends, per track, the cheapest feasible design found.
     let summary = dir.join("summary");
-    let o = torpa(&[
-        "summarize",
-        "--tracks",
-        tracks.to_str().unwrap(),
-        "--results",
-        out.to_str().unwrap(),
-        "--out",
-        summary.to_str().unwrap(),
-    ]);
+    let o = crate::summarize(&tracks, &out, &summary);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = ParquetReader::new(std::fs::File::open(summary.join("summary.parquet")).unwrap()).finish().unwrap();
     assert_eq!(s.height(), files.len());

@@ -22,6 +22,19 @@ pub fn torpa(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_torpa")).args(args).current_dir(root()).output().expect("torpa runs")
 }
 
+/// `torpa summarize --tracks T --results R --out O`.
+pub fn summarize(tracks: &Path, results: &Path, out: &Path) -> std::process::Output {
+    torpa(&[
+        "summarize",
+        "--tracks",
+        tracks.to_str().unwrap(),
+        "--results",
+        results.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 pub fn out_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("torpa-e2e-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

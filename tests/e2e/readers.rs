@@ -42,15 +42,7 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = dir.join("summary");
-    let o = torpa(&[
-        "summarize",
-        "--tracks",
-        tracks.to_str().unwrap(),
-        "--results",
-        results.to_str().unwrap(),
-        "--out",
-        summary.to_str().unwrap(),
-    ]);
+    let o = crate::summarize(&tracks, &results, &summary);
     // broken.xml does not read: it is left out of the summary, and the exit code says so.
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let design_table = |name: &str| {
