@@ -116,7 +116,8 @@ fn the_demo_reproduces_table_3_and_writes_every_output() {
     assert!((s_m.get(df.height() - 1).unwrap() - num("distance_m")).abs() < 1.0);
     // The plot is well-formed SVG with the speed and power panels.
     let svg = std::fs::read_to_string(out.join("profile.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("speed limit") && svg.contains("power at wheel"));
+    assert!(svg.starts_with("<svg") && svg.contains("speed limit") && svg.contains("Power at the wheel (kW)"));
+    assert!(svg.contains("Distance (km)") && svg.contains(">120<"), "km ticks on the distance axis");
     xmllint(&["--noout", out.join("profile.svg").to_str().unwrap()]);
     std::fs::remove_dir_all(out).unwrap();
 }
@@ -146,7 +147,10 @@ fn same_inputs_give_byte_identical_outputs() {
         assert!((run - target).abs() <= 1.0);
     }
     let svg = std::fs::read_to_string(a.join("profile.svg")).unwrap();
-    assert!(svg.contains("state of charge") && svg.contains("power modules"), "hybrid plot has SOC and module panels");
+    assert!(
+        svg.contains("State of charge") && svg.contains("Power of the modules"),
+        "hybrid plot has SOC and module panels"
+    );
     std::fs::remove_dir_all(a).unwrap();
     std::fs::remove_dir_all(b).unwrap();
 }
