@@ -40,6 +40,22 @@ pub struct Architecture {
 impl Architecture {
     /// Check the configuration and its mass and volume limits.
     pub fn new(file: ArchitectureFile) -> Result<Architecture, ArchitectureError> {
+        for r in file.ranges() {
+            if !r.holds() {
+                let short = r.key.strip_prefix("power.").unwrap_or(r.key);
+                let (module, key) = short.rsplit_once('.').unwrap_or(("architecture", short));
+                return Err(ArchitectureError {
+                    module: module.into(),
+                    message: format!(
+                        "{key} = {:?}: expected a number in {}{}, {}]",
+                        r.value,
+                        if r.min_open { "(" } else { "[" },
+                        r.min,
+                        r.max
+                    ),
+                });
+            }
+        }
         let arch = Architecture { file };
         let em = arch.build()?;
         let f = &arch.file;

@@ -99,3 +99,48 @@ fn every_vehicle_drives_the_validation_track() {
         }
     }
 }
+
+/// Values that used to panic (`f64::clamp` with min > max or NaN) or gave absurd results that
+/// "closed" (negative fuel, negative auxiliaries): each is refused when the vehicle is read,
+/// naming the key, the value and the admissible range. (file, the line as in the file, its
+/// replacement, the key the error must name.)
+#[test]
+fn values_outside_their_range_are_refused_when_read_never_a_panic() {
+    let cases = [
+        ("vt612.toml", "max_power_kw = 1120.0", "max_power_kw = -1.0", "max_power_kw = -1"),
+        ("vt612.toml", "max_power_kw = 1120.0", "max_power_kw = nan", "max_power_kw = NaN"),
+        ("vt612.toml", "fuel_kwh_per_l = 9.8", "fuel_kwh_per_l = -9.8", "fuel_kwh_per_l = -9.8"),
+        ("vt612.toml", "fuel_kwh_per_l = 9.8", "fuel_kwh_per_l = 0.0", "fuel_kwh_per_l = 0"),
+        ("vt612.toml", "fuel_kwh_per_l = 9.8", "fuel_kwh_per_l = 1e-300", "fuel_kwh_per_l = 1e-300"),
+        ("vt612.toml", "power_kw = 138.0", "power_kw = -138.0", "power_kw = -138"),
+        ("vt612.toml", "idle_fuel_kw = 15.0", "idle_fuel_kw = -15.0", "idle_fuel_kw = -15"),
+        ("vt612.toml", "idle_fuel_kw = 15.0", "idle_fuel_kw = nan", "idle_fuel_kw = NaN"),
+        ("vt612-hybrid.toml", "capacity_kwh = 150.0", "capacity_kwh = -1.0", "capacity_kwh = -1"),
+        ("vt612-hybrid.toml", "capacity_kwh = 150.0", "capacity_kwh = 1e308", "capacity_kwh = 1e308"),
+        ("vt612-hybrid.toml", "max_discharge_c_rate = 4.0", "max_discharge_c_rate = -2.0", "max_discharge_c_rate = -2"),
+        ("vt612-hybrid.toml", "soc_target = 0.6", "soc_target = -1.0", "soc_target = -1"),
+        ("vt612-hybrid.toml", "soc_target = 0.6", "soc_target = 2.0", "soc_target = 2"),
+        ("vt612-hybrid.toml", "soc_target = 0.6", "soc_target = nan", "soc_target = NaN"),
+        ("flirt-akku.toml", "max_power_kw = 2000.0", "max_power_kw = -1.0", "max_power_kw = -1"),
+        ("mireo-plus-h.toml", "ramp_kw_per_s = 20.0", "ramp_kw_per_s = -20.0", "ramp_kw_per_s = -20"),
+        (
+            "mireo-plus-h.toml",
+            "hydrogen_kwh_per_kg = 33.33",
+            "hydrogen_kwh_per_kg = -33.3",
+            "hydrogen_kwh_per_kg = -33.3",
+        ),
+    ];
+    for (file, line, replacement, names) in cases {
+        let path = root().join("config/vehicles").join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains(line), "{file} has no line {line:?}");
+        // In [power.*] only: the same key may stand under [traction] too.
+        let power = text.find("[power").unwrap();
+        let (head, tail) = text.split_at(power);
+        let changed = format!("{head}{}", tail.replacen(line, replacement, 1));
+        let result = std::panic::catch_unwind(|| ddm::Vehicle::from_toml(&changed, file));
+        let Ok(result) = result else { panic!("{file} with {replacement:?}: a panic") };
+        let e = result.err().unwrap_or_else(|| panic!("{file} with {replacement:?} was accepted")).to_string();
+        assert!(e.contains(names) && e.contains("expected a number in"), "{file} {replacement}: {e}");
+    }
+}
