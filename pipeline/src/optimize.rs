@@ -32,7 +32,12 @@ const DEFAULT_CONFIG: [(&str, &str); 3] = [
 
 /// The embedded default architecture catalogue.
 pub fn default_catalog() -> anyhow::Result<ArchitectureCatalog> {
-    ArchitectureCatalog::parse(DEFAULT_CONFIG[0].1, "config/architectures.toml (embedded)")
+    ArchitectureCatalog::parse(embedded("architectures.toml"), "config/architectures.toml (embedded)")
+}
+
+/// The text of an embedded default configuration file.
+fn embedded(file: &str) -> &'static str {
+    DEFAULT_CONFIG.iter().find(|(name, _)| *name == file).map(|(_, text)| *text).expect("an embedded file")
 }
 
 #[derive(clap::Args, Clone)]
@@ -120,10 +125,7 @@ impl Settings {
                 std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?,
                 p.display().to_string(),
             )),
-            None => {
-                let (_, text) = DEFAULT_CONFIG.iter().find(|(name, _)| *name == file).expect("an embedded file");
-                Ok((text.to_string(), format!("config/{file} (embedded)")))
-            }
+            None => Ok((embedded(file).to_string(), format!("config/{file} (embedded)"))),
         }
     }
 

@@ -16,7 +16,7 @@ use polars::prelude::{Column, DataFrame, DataType, ParquetReader, SerReader};
 use crate::design::catalog::ArchitectureCatalog;
 use crate::design::framework::{SIZE_VARIABLES, charger_sections};
 use crate::output::parquet::{encode, enum_column, string_lists};
-use crate::output::plot::color_of;
+use crate::output::plot::{color_of, xml_escape};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -113,8 +113,7 @@ fn read_best(results: &Path) -> anyhow::Result<BTreeMap<String, (String, Vec<Bes
     for (r, t) in parts {
         let key = |p: &Path, k: &str| p.file_name().map(|n| n.to_string_lossy().trim_start_matches(k).to_string());
         let (Some(region), Some(track)) = (key(&r, "region="), key(&t, "track=")) else { continue };
-        crate::output::parquet::check_schema(&t.join("part-0.parquet"))?;
-        let df = read_parquet(&t.join("part-0.parquet"))?;
+        let df = crate::output::parquet::read_checked(&t.join("part-0.parquet"))?;
         let ctx = || format!("{}", t.join("part-0.parquet").display());
         let arch = str_col(&df, "architecture").with_context(ctx)?;
         let feasible = bool_col(&df, "feasible").with_context(ctx)?;
@@ -439,10 +438,6 @@ fn geojson(
         })
         .collect();
     serde_json::json!({"type": "FeatureCollection", "features": features})
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 /// The lines on a map (equirectangular, scaled by the cosine of the mean latitude) coloured

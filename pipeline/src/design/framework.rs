@@ -42,6 +42,10 @@ pub const SIZE_VARIABLES: [&str; 8] = [
 pub const CONSTRAINTS: [&str; 8] =
     ["g_run", "g_timetable", "g_pu_mass", "g_volume", "g_hydrogen", "g_recharge", "g_charge_balance", "g_convergence"];
 
+/// The failure each constraint names when it is the one violated most, in [`CONSTRAINTS`]' order.
+const CONSTRAINT_FAILURES: [&str; 8] =
+    ["no_arrival", "timetable", "pu_mass", "volume", "hydrogen_tank", "recharge", "charge_balance", "convergence"];
+
 /// Declares [`Extra`], the numbers kept with each design (optim's `extra`), and [`EXTRA`],
 /// their names in order, from one list, so that the two can never disagree.
 macro_rules! extras {
@@ -231,7 +235,7 @@ impl DesignSpace {
         let spec = &self.catalog.architectures[d.architecture];
         let c = &self.components;
         let v = |g: &str, k: &str| c.value(g, k);
-        let has = |m: &str| spec.modules.iter().any(|x| x == m);
+        let has = |m: &str| spec.has(m);
         let mut bill = Bill::default();
         let electric = spec.transmission == Transmission::Electric;
         let diesel_kw = d.size("diesel_kw");
@@ -732,7 +736,7 @@ impl DesignSpace {
         } else {
             // The constraint violated most names the failure.
             let worst = (1..g.len()).max_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(1);
-            worst as f64 + failure_index("timetable") - 1.0
+            failure_index(CONSTRAINT_FAILURES[worst])
         };
         Ok(DesignResult { design: d.clone(), metrics: Some(m), constraints: g, extra })
     }

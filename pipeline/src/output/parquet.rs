@@ -52,22 +52,25 @@ pub fn string_lists(name: &str, rows: &[Vec<String>]) -> polars::prelude::Column
 
 /// The torpa schema version a Parquet file says it follows (`torpa:schema`), if any: files
 /// written before version 2 carry none.
-pub fn schema_version(path: &std::path::Path) -> anyhow::Result<Option<String>> {
-    use polars::prelude::{ParquetReader, SerReader};
-    let f = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
-    let mut r = ParquetReader::new(f);
-    let md = r.get_metadata().map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
-    Ok(md
+fn schema_version(
+    r: &mut polars::prelude::ParquetReader<std::fs::File>,
+) -> polars::prelude::PolarsResult<Option<String>> {
+    Ok(r.get_metadata()?
         .key_value_metadata()
         .as_ref()
         .and_then(|kv| kv.iter().find(|k| k.key == "torpa:schema"))
         .and_then(|k| k.value.clone()))
 }
 
-/// An error unless `path` follows this build's table schema, naming both versions and what to do.
-pub fn check_schema(path: &std::path::Path) -> anyhow::Result<()> {
-    match schema_version(path)? {
-        Some(v) if v == SCHEMA_VERSION => Ok(()),
+/// A table of torpa's, read once: an error unless it follows this build's table schema,
+/// naming both versions and what to do.
+pub fn read_checked(path: &std::path::Path) -> anyhow::Result<DataFrame> {
+    use polars::prelude::{ParquetReader, SerReader};
+    let f = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+    let mut r = ParquetReader::new(f);
+    let version = schema_version(&mut r).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+    match version {
+        Some(v) if v == SCHEMA_VERSION => r.finish().map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display())),
         found => anyhow::bail!(
             "{}: written under torpa table schema {}, this build reads schema {SCHEMA_VERSION}: rerun torpa batch into this folder (it rebuilds tracks of an older schema) or into a new one",
             path.display(),
@@ -88,14 +91,13 @@ mod tests {
         let mut df = DataFrame::new(1, vec![Column::new("x".into(), [1.0])]).unwrap();
         let ours = dir.join("ours.parquet");
         std::fs::write(&ours, encode(&mut df, "test").unwrap()).unwrap();
-        assert_eq!(schema_version(&ours).unwrap().as_deref(), Some(SCHEMA_VERSION));
-        check_schema(&ours).unwrap();
+        assert_eq!(read_checked(&ours).unwrap(), df);
         // As written before schema versions: polars' plain writer.
         let old = dir.join("old.parquet");
         let mut bytes = Vec::new();
         ParquetWriter::new(&mut bytes).finish(&mut df).unwrap();
         std::fs::write(&old, bytes).unwrap();
-        let e = check_schema(&old).unwrap_err().to_string();
+        let e = read_checked(&old).unwrap_err().to_string();
         assert!(e.contains("schema 1 (before schema versions)") && e.contains("reads schema 2"), "{e}");
         std::fs::remove_dir_all(dir).unwrap();
     }

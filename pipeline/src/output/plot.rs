@@ -219,8 +219,7 @@ pub fn render(track: &Track, r: &RunResult) -> String {
             panel.title,
             panel.unit
         );
-        for (name, ys, color) in &panel.lines {
-            let _ = name;
+        for (_, ys, color) in &panel.lines {
             let _ =
                 writeln!(out, r#"<path d="{}" fill="none" stroke="{color}" stroke-width="1.2"/>"#, path(&km, ys, x, y));
         }
@@ -259,7 +258,7 @@ fn station_mark(out: &mut String, x: f64, bottom: f64, name: &str) {
     );
 }
 
-fn xml_escape(s: &str) -> String {
+pub fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
