@@ -24,8 +24,36 @@ pub use nsga2::{Individual, Nsga2, Population};
 pub enum Variable {
     /// A continuous value in `[low, high]`.
     Real { low: f64, high: f64 },
+    /// A value in `[low, high]` on the grid `low + k·step` (a size bought in steps: an engine
+    /// by the 10 kW, a battery by the kWh). Crossed and mutated as a real value, then put on
+    /// the nearest grid point within the bounds (pymoo's rounding repair), so that designs a
+    /// buyer could not tell apart are one design, evaluated once.
+    Stepped { low: f64, high: f64, step: f64 },
     /// One of `n` choices, encoded as 0, 1, …, n − 1 (an architecture, a component type).
     Choice { n: usize },
+}
+
+impl Variable {
+    /// The bounds of a real or stepped variable; `None` for a choice.
+    pub fn bounds(&self) -> Option<(f64, f64)> {
+        match *self {
+            Variable::Real { low, high } | Variable::Stepped { low, high, .. } => Some((low, high)),
+            Variable::Choice { .. } => None,
+        }
+    }
+
+    /// `x` as this variable can take it: a stepped value on the nearest grid point within the
+    /// bounds (computed as `low + k·step`, so that equal designs have equal bits); others as
+    /// they are.
+    pub fn snap(&self, x: f64) -> f64 {
+        match *self {
+            Variable::Stepped { low, high, step } if step > 0.0 => {
+                let last = ((high - low) / step + 1e-9).floor().max(0.0);
+                low + ((x - low) / step).round().clamp(0.0, last) * step
+            }
+            _ => x,
+        }
+    }
 }
 
 /// The objectives and constraint values of one design.

@@ -5,9 +5,15 @@
 //!
 //! Operators: SBX crossover (η = 15, probability 0.9, each variable exchanged with probability
 //! 0.5) and polynomial mutation (η = 20, probability 1/n per variable) for real variables;
-//! uniform crossover and random reset for choices. Duplicates of designs already in the
-//! population are not admitted. Evaluation runs in parallel (rayon); all random numbers are
-//! drawn in one thread from one seeded generator, so the same seed gives bit-identical results.
+//! uniform crossover and random reset for choices; stepped variables are put back on their
+//! grid after both. Duplicates of designs already in the population are not admitted, and a
+//! design met again later (one that had left the population) is not evaluated again: its
+//! evaluation is taken from the run's archive of every design evaluated so far. Evaluation
+//! runs in parallel (rayon); all random numbers are drawn in one thread from one seeded
+//! generator, and the archive is filled between generations in the children's order, so the
+//! same seed gives bit-identical results.
+
+use std::collections::HashMap;
 
 use rayon::prelude::*;
 
@@ -65,8 +71,11 @@ impl Individual {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Population {
     pub individuals: Vec<Individual>,
-    /// Designs evaluated so far.
+    /// Designs evaluated so far (each distinct design once).
     pub evaluations: usize,
+    /// Children that repeated a design evaluated before and took its evaluation from the
+    /// archive; `evaluations + repeats` is the population times the generations run.
+    pub repeats: usize,
     pub generation: usize,
 }
 
@@ -139,7 +148,9 @@ impl Nsga2 {
             }
         }
         let xs: Vec<(Vec<f64>, Option<usize>)> = xs.into_iter().map(|x| (x, None)).collect();
-        let mut pop = Population { individuals: evaluate(problem, xs, &[]), evaluations: n, generation: 0 };
+        let mut archive = Archive::default();
+        let mut pop = Population { individuals: evaluate(problem, xs, &[]), evaluations: n, ..Default::default() };
+        archive.add(&pop.individuals);
         assign_ranks(&mut pop.individuals);
         let initial = pop.individuals.clone();
         observe(0, &initial, &pop);
@@ -154,7 +165,10 @@ impl Nsga2 {
                 let (mut c1, mut c2) = self.crossover(&vars, &pop.individuals[a].x, &pop.individuals[b].x, &mut rng);
                 self.mutate(&vars, &mut c1, pm, &mut rng);
                 self.mutate(&vars, &mut c2, pm, &mut rng);
-                for c in [c1, c2] {
+                for mut c in [c1, c2] {
+                    for (v, x) in vars.iter().zip(c.iter_mut()) {
+                        *x = v.snap(*x);
+                    }
                     attempts += 1;
                     let duplicate = self.eliminate_duplicates
                         && (pop.individuals.iter().any(|i| i.x == c) || children.iter().any(|(x, _)| *x == c));
@@ -163,13 +177,28 @@ impl Nsga2 {
                     }
                 }
             }
-            let offspring = evaluate(problem, children, &pop.individuals);
+            // Designs met before take their evaluation from the archive; the rest are evaluated.
+            let known: Vec<Option<Evaluation>> = children.iter().map(|(x, _)| archive.get(x)).collect();
+            let fresh: Vec<(Vec<f64>, Option<usize>)> =
+                children.iter().zip(&known).filter(|(_, k)| k.is_none()).map(|(c, _)| c.clone()).collect();
+            let evaluated = evaluate(problem, fresh, &pop.individuals);
+            archive.add(&evaluated);
+            let mut fresh = evaluated.iter();
+            let offspring: Vec<Individual> = children
+                .into_iter()
+                .zip(known)
+                .map(|((x, _), k)| match k {
+                    Some(eval) => individual(x, eval),
+                    None => fresh.next().expect("one evaluation per new design").clone(),
+                })
+                .collect();
             let mut all = std::mem::take(&mut pop.individuals);
-            all.extend(offspring.iter().cloned());
-            pop.evaluations += n;
+            all.extend(offspring);
+            pop.evaluations += evaluated.len();
+            pop.repeats += n - evaluated.len();
             pop.individuals = survive(all, n);
             pop.generation = generation;
-            observe(generation, &offspring, &pop);
+            observe(generation, &evaluated, &pop);
         }
         pop
     }
@@ -181,7 +210,7 @@ impl Nsga2 {
         }
         for (i, v) in vars.iter().enumerate() {
             match *v {
-                Variable::Real { low, high } => {
+                Variable::Real { low, high } | Variable::Stepped { low, high, .. } => {
                     if rng.uniform() >= self.sbx_variable_probability || (p1[i] - p2[i]).abs() <= 1e-14 {
                         continue;
                     }
@@ -224,7 +253,7 @@ impl Nsga2 {
                 continue;
             }
             match *v {
-                Variable::Real { low, high } => {
+                Variable::Real { low, high } | Variable::Stepped { low, high, .. } => {
                     let range = high - low;
                     if range <= 0.0 {
                         continue;
@@ -251,7 +280,9 @@ impl Nsga2 {
 fn random_design(vars: &[Variable], rng: &mut Rng) -> Vec<f64> {
     vars.iter()
         .map(|v| match *v {
-            Variable::Real { low, high } => low + (high - low) * rng.uniform(),
+            Variable::Real { low, high } | Variable::Stepped { low, high, .. } => {
+                v.snap(low + (high - low) * rng.uniform())
+            }
             Variable::Choice { n } => rng.below(n) as f64,
         })
         .collect()
@@ -261,10 +292,35 @@ fn evaluate<P: Problem>(problem: &P, xs: Vec<(Vec<f64>, Option<usize>)>, parents
     xs.into_par_iter()
         .map(|(x, parent)| {
             let eval = problem.evaluate_warm(&x, parent.map(|p| parents[p].eval.extra.as_slice()));
-            let violation = eval.violation();
-            Individual { x, eval, violation, rank: 0, crowding: 0.0 }
+            individual(x, eval)
         })
         .collect()
+}
+
+fn individual(x: Vec<f64>, eval: Evaluation) -> Individual {
+    let violation = eval.violation();
+    Individual { x, eval, violation, rank: 0, crowding: 0.0 }
+}
+
+/// Every design evaluated in a run, by the bits of its variables: the first evaluation of a
+/// design is the one kept.
+#[derive(Default)]
+struct Archive(HashMap<Vec<u64>, Evaluation>);
+
+impl Archive {
+    fn key(x: &[f64]) -> Vec<u64> {
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    fn get(&self, x: &[f64]) -> Option<Evaluation> {
+        self.0.get(&Self::key(x)).cloned()
+    }
+
+    fn add(&mut self, evaluated: &[Individual]) {
+        for i in evaluated {
+            self.0.entry(Self::key(&i.x)).or_insert_with(|| i.eval.clone());
+        }
+    }
 }
 
 /// Binary tournament by constraint domination, rank and crowding.

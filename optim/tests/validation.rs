@@ -186,3 +186,62 @@ fn a_nan_constraint_counts_as_violated() {
         assert!(ind.x[0] >= 2.0, "a design with a NaN constraint is on the front: x0 = {}", ind.x[0]);
     }
 }
+
+/// A trade-off over two stepped sizes (an engine by the 10 kW, a battery by the kWh) that
+/// counts how often it is asked to evaluate each design.
+struct SteppedSizes {
+    calls: std::sync::Mutex<std::collections::BTreeMap<Vec<u64>, usize>>,
+}
+
+impl Problem for SteppedSizes {
+    fn variables(&self) -> Vec<Variable> {
+        vec![
+            Variable::Stepped { low: 300.0, high: 405.0, step: 10.0 },
+            Variable::Stepped { low: 0.0, high: 20.0, step: 1.0 },
+        ]
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn evaluate(&self, x: &[f64]) -> Evaluation {
+        *self.calls.lock().unwrap().entry(x.iter().map(|v| v.to_bits()).collect()).or_default() += 1;
+        Evaluation { objectives: vec![x[0] + 5.0 * x[1], 1e5 / x[0] - 2.0 * x[1]], ..Default::default() }
+    }
+}
+
+#[test]
+fn stepped_sizes_stay_on_their_grid_and_each_design_is_evaluated_once() {
+    let problem = SteppedSizes { calls: Default::default() };
+    let nsga = Nsga2 { population: 12, generations: 40, seed: 5, ..Default::default() };
+    let mut reported = 0;
+    let pop = nsga.run_observed(&problem, |_, evaluated, _| reported += evaluated.len());
+    let calls = problem.calls.lock().unwrap();
+    // Grid: 300, 310, …, 400 (405 is not on it) × 0, 1, …, 20.
+    for bits in calls.keys() {
+        let (p, e) = (f64::from_bits(bits[0]), f64::from_bits(bits[1]));
+        assert!((300.0..=400.0).contains(&p) && ((p - 300.0) / 10.0).fract() == 0.0, "engine {p} off the grid");
+        assert!((0.0..=20.0).contains(&e) && e.fract() == 0.0, "battery {e} off the grid");
+    }
+    assert!(calls.values().all(|&n| n == 1), "a design evaluated twice: {calls:?}");
+    assert_eq!(pop.evaluations, calls.len());
+    assert_eq!(reported, calls.len(), "each evaluated design is reported once");
+    assert_eq!(pop.evaluations + pop.repeats, 12 * 41, "every child is evaluated or repeated");
+    assert!(pop.repeats > 0, "on an 11 × 21 grid 492 children must repeat designs");
+    assert!(calls.len() <= 11 * 21);
+    // The archive does not change what a seed gives.
+    let again = Nsga2 { ..nsga }.run(&SteppedSizes { calls: Default::default() });
+    assert_eq!(again, pop);
+}
+
+#[test]
+fn a_stepped_value_snaps_to_the_nearest_grid_point_within_the_bounds() {
+    let v = Variable::Stepped { low: 1.0, high: 12.0, step: 0.1 };
+    assert_eq!(v.snap(1.04), 1.0);
+    assert_eq!(v.snap(1.06), 1.0 + 1.0 * 0.1);
+    assert_eq!(v.snap(11.99), 1.0 + 110.0 * 0.1, "the last grid point at or below high");
+    assert_eq!(v.snap(0.0), 1.0);
+    assert_eq!(v.snap(99.0), 1.0 + 110.0 * 0.1);
+    let w = Variable::Stepped { low: 300.0, high: 405.0, step: 10.0 };
+    assert_eq!(w.snap(404.0), 400.0, "405 is not on the grid: 400 is its last point");
+    assert_eq!(Variable::Real { low: 0.0, high: 1.0 }.snap(0.123), 0.123);
+}
