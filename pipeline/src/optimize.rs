@@ -443,6 +443,7 @@ fn optimize_track(
         m.finish();
     }
     let evaluations: usize = runs.iter().map(|r| r.evaluations).sum();
+    let repeats: usize = runs.iter().map(|r| r.repeats).sum();
     let designs: Vec<DesignRow> = runs.iter().flat_map(|r| r.designs.iter().cloned()).collect();
     let front = non_dominated(runs.iter().flat_map(|r| r.front.iter().cloned()).collect());
     let best: Vec<DesignRow> = runs.iter().filter_map(|r| best_of(&r.designs)).cloned().collect();
@@ -475,6 +476,7 @@ fn optimize_track(
             Column::new("seed".into(), [o.seed]),
             crate::output::parquet::string_lists("objectives", &[o.objectives.clone()]),
             Column::new("evaluations".into(), [evaluations as u64]),
+            Column::new("repeats".into(), [repeats as u64]),
             Column::new("pareto_designs".into(), [front.len() as u64]),
             Column::new("wall_time_s".into(), [seconds]),
         ],
@@ -537,11 +539,14 @@ impl DesignRow {
 
 /// What optimising one architecture gave.
 pub struct ArchitectureRun {
-    /// Every design evaluated, in order.
+    /// Every design evaluated, in order, each once.
     pub designs: Vec<DesignRow>,
     /// The final population's feasible non-dominated designs.
     pub front: Vec<DesignRow>,
     pub evaluations: usize,
+    /// Children that repeated an evaluated design (sizes on the catalogue's steps) and took
+    /// its evaluation from the archive.
+    pub repeats: usize,
 }
 
 /// Each architecture's share of the population: equal, at least 8 (NSGA-II needs a few to
@@ -574,9 +579,10 @@ pub fn optimize_architectures(
                 ..Default::default()
             };
             let mut designs = Vec::new();
-            let pop = nsga.run_observed(&problem, |generation, evaluated, _| {
+            let pop = nsga.run_observed(&problem, |generation, evaluated, survivors| {
                 if let Some(p) = progress {
-                    p.add(evaluated.len());
+                    // A generation's children, evaluated or taken from the archive.
+                    p.add(survivors.individuals.len());
                 }
                 designs.extend(evaluated.iter().map(|i| DesignRow {
                     generation,
@@ -589,7 +595,7 @@ pub fn optimize_architectures(
                 .into_iter()
                 .map(|i| DesignRow { generation: generations, design: problem.decode(&i.x), individual: i.clone() })
                 .collect();
-            ArchitectureRun { designs, front, evaluations: pop.evaluations }
+            ArchitectureRun { designs, front, evaluations: pop.evaluations, repeats: pop.repeats }
         })
         .collect()
 }

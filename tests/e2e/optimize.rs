@@ -56,8 +56,11 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
     let designs = read(&part(&out, "designs", "allgaeu", "immenstadt-oberstdorf"));
     // Ten architectures, each run on its own: 12 shared out is less than 8 each, so 8 each,
     // over the initial population and 3 generations.
-    let evaluations = 10 * 8 * 4;
-    assert_eq!(designs.height(), evaluations, "every evaluated design is a row");
+    let children = 10 * 8 * 4;
+    let runs = read(&part(&out, "runs", "allgaeu", "immenstadt-oberstdorf"));
+    let count = |c: &str| runs.column(c).unwrap().u64().unwrap().get(0).unwrap() as usize;
+    assert_eq!(count("evaluations") + count("repeats"), children, "every child is evaluated or repeats a design");
+    assert_eq!(designs.height(), count("evaluations"), "every distinct evaluated design is a row");
     for col in [
         "architecture",
         "diesel_kw",
@@ -144,8 +147,6 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
             assert!(!optim::nsga2::dominates(a, b), "{a:?} dominates {b:?} on the front");
         }
     }
-    let runs = read(&part(&out, "runs", "allgaeu", "immenstadt-oberstdorf"));
-    assert_eq!(runs.column("evaluations").unwrap().u64().unwrap().get(0), Some(evaluations as u64));
     assert!(out.join("plots/region=allgaeu/immenstadt-oberstdorf.svg").exists());
     // Same seed, same inputs: the same designs, bit for bit.
     let again = dir.join("again");

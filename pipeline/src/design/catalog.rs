@@ -76,6 +76,14 @@ impl ArchitectureSpec {
 pub struct ArchitectureCatalog {
     #[serde(rename = "architecture")]
     pub architectures: Vec<ArchitectureSpec>,
+    /// The step each size variable is bought in (`diesel_kw = 10.0`); a variable not named
+    /// here is continuous. Designs closer than a step are one design to a buyer, so the
+    /// optimiser keeps sizes on this grid and evaluates each grid point once.
+    #[serde(default)]
+    pub steps: BTreeMap<String, f64>,
+    /// Where each step comes from.
+    #[serde(default)]
+    pub sources: BTreeMap<String, String>,
 }
 
 /// Modules an architecture may name, and the size variable each is sized by.
@@ -108,7 +116,27 @@ impl ArchitectureCatalog {
         Ok(cat)
     }
 
+    /// The step of size variable `name`; `None` when it is continuous.
+    pub fn step(&self, name: &str) -> Option<f64> {
+        self.steps.get(name).copied()
+    }
+
     fn check(&self) -> anyhow::Result<()> {
+        for (name, step) in &self.steps {
+            let known = MODULES.iter().any(|(_, v)| v == name) || OTHER_VARIABLES.contains(&name.as_str());
+            if !known {
+                bail!(
+                    "steps: {name:?} is not a size variable: expected one of {:?} or {OTHER_VARIABLES:?}",
+                    MODULES.map(|m| m.1)
+                );
+            }
+            if !(step.is_finite() && *step > 0.0) {
+                bail!("steps: {name} = {step}: expected a step > 0");
+            }
+            if !self.sources.contains_key(&format!("steps.{name}")) {
+                bail!("steps: {name} has no source: add \"steps.{name}\" to [sources]");
+            }
+        }
         let mut ids = std::collections::BTreeSet::new();
         for a in &self.architectures {
             if !ids.insert(&a.id) {

@@ -852,7 +852,7 @@ impl ChargeBalance {
 /// Failure name and the share of the track completed.
 fn failure_of(e: &RunError, track: &Track) -> (&'static str, f64) {
     let done = |section: usize, offset: f64| {
-        let before: f64 = track.sections.iter().take(section.saturating_sub(1)).map(|s| s.length_m()).sum();
+        let before: f64 = track.sections.iter().take(section).map(|s| s.length_m()).sum();
         ((before + offset) / track.length_m()).clamp(0.0, 1.0)
     };
     match e {
@@ -890,7 +890,14 @@ impl TrackProblem<'_> {
 impl optim::Problem for TrackProblem<'_> {
     fn variables(&self) -> Vec<optim::Variable> {
         let spec = &self.space.catalog.architectures[self.architecture];
-        spec.variables.iter().map(|v| optim::Variable::Real { low: v.low, high: v.high }).collect()
+        let catalog = &self.space.catalog;
+        spec.variables
+            .iter()
+            .map(|v| match catalog.step(&v.name) {
+                Some(step) => optim::Variable::Stepped { low: v.low, high: v.high, step },
+                None => optim::Variable::Real { low: v.low, high: v.high },
+            })
+            .collect()
     }
     fn n_objectives(&self) -> usize {
         self.objectives.len()

@@ -11,7 +11,7 @@
 use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetWriter, SchemaExt};
 
 /// The version of torpa's table layouts; raised whenever a table's columns change meaning.
-pub const SCHEMA_VERSION: &str = "2";
+pub const SCHEMA_VERSION: &str = "3";
 
 /// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`].
 pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
@@ -98,7 +98,10 @@ mod tests {
         ParquetWriter::new(&mut bytes).finish(&mut df).unwrap();
         std::fs::write(&old, bytes).unwrap();
         let e = read_checked(&old).unwrap_err().to_string();
-        assert!(e.contains("schema 1 (before schema versions)") && e.contains("reads schema 2"), "{e}");
+        assert!(
+            e.contains("schema 1 (before schema versions)") && e.contains(&format!("reads schema {SCHEMA_VERSION}")),
+            "{e}"
+        );
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
