@@ -214,13 +214,12 @@ impl Adc<'_> {
             }
         }
 
-        // Strategy 3: the envelope is reached — start coasting if above the cruise speed.
-        if !phase.coasting && !phase.cruising && cruise.is_finite() {
-            if v0 > cruise {
-                phase.coasting = true;
-                return self.step(s0, v0, dt, power_w, phase);
-            }
-            phase.cruising = true;
+        // Strategy 3: the envelope is reached — start coasting if above the cruise speed. Reached
+        // below it, the envelope is a restriction: follow it, and accelerate on once it rises,
+        // so that a section starting with a slow zone still coasts.
+        if !phase.coasting && !phase.cruising && cruise.is_finite() && v0 > cruise {
+            phase.coasting = true;
+            return self.step(s0, v0, dt, power_w, phase);
         }
 
         // The last step: stop on the station point.

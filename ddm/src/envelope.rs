@@ -63,10 +63,11 @@ impl Envelope {
         let top = vehicle.max_speed_mps.min(cap_mps);
 
         // Stage 1: the most restrictive limit under the train, one cell of margin each side:
-        // subsection j limits every node s with start_j − ds < s < end_j + L + ds.
+        // subsection j limits every node s with start_j − ds < s < end_j + L + ds. The lead-in's
+        // subsections (before 0) limit the start while the tail is still on them.
         let mut limit = vec![top; n];
         for (j, &l) in profile.limit_mps.iter().enumerate() {
-            if l >= top {
+            if l >= top || profile.bounds[j + 1] + profile.train_length_m + ds < 0.0 {
                 continue;
             }
             let from = ((profile.bounds[j] - ds) / ds).floor().max(0.0) as usize;

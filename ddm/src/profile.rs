@@ -2,15 +2,25 @@
 //! gradients as ratios. Altitude and curve resistance are kept as cumulative values at the
 //! subsection boundaries, so that averaging them over the train's length costs two look-ups
 //! (as NREL ALTRIOS and OSRD do).
+//!
+//! Invariant: a train standing at a station reaches back into the section it came from by its
+//! length. So that the train-length rule and the averages over the train hold line-continuously,
+//! a profile begins with a **lead-in**: the subsections of the previous sections under the last
+//! train length before the start (at negative positions), whole subsections, as many as it
+//! takes. Only the first section of a track has none; there its first subsection continues
+//! backwards (what lies before the line's first station is not in the track).
 
 use crate::physics::{KMH, curve_resistance_permille};
-use crate::track::{Section, SupplyType};
+use crate::track::{Section, Subsection, SupplyType};
 
 #[derive(Debug, Clone)]
 pub struct SectionProfile {
     pub length_m: f64,
-    /// Subsection boundaries, `n + 1` rising positions from 0 to `length_m`.
+    /// Subsection boundaries, `n + 1` rising positions from `-lead_in_m` (0 without a
+    /// lead-in) to `length_m`.
     pub bounds: Vec<f64>,
+    /// How far the lead-in reaches back before the start, m (≥ the train length, or 0).
+    pub lead_in_m: f64,
     /// Altitude relative to the start at each boundary.
     altitude: Vec<f64>,
     /// ∫ curve resistance (‰) ds at each boundary.
@@ -26,11 +36,33 @@ pub struct SectionProfile {
 }
 
 impl SectionProfile {
+    /// The profile of `section` alone, without a lead-in (a track's first section).
     pub fn new(section: &Section, train_length_m: f64) -> SectionProfile {
-        let n = section.subsections.len();
+        SectionProfile::with_lead_in(&[], section, train_length_m)
+    }
+
+    /// The profile of `section` with the lead-in taken from `before`, the sections driven
+    /// before it in order (the last one ends where `section` starts).
+    pub fn with_lead_in(before: &[Section], section: &Section, train_length_m: f64) -> SectionProfile {
+        // Whole subsections of the previous sections, backwards, until the train length is covered.
+        let mut lead: Vec<&Subsection> = Vec::new();
+        let mut covered = 0.0;
+        'back: for previous in before.iter().rev() {
+            for sub in previous.subsections.iter().rev() {
+                if covered >= train_length_m {
+                    break 'back;
+                }
+                covered += sub.length_m;
+                lead.push(sub);
+            }
+        }
+        lead.reverse();
+        let n = lead.len() + section.subsections.len();
+        let rise: f64 = lead.iter().map(|s| s.altitude_difference_m).sum();
         let mut p = SectionProfile {
             length_m: 0.0,
             bounds: Vec::with_capacity(n + 1),
+            lead_in_m: covered,
             altitude: Vec::with_capacity(n + 1),
             curve_cum: Vec::with_capacity(n + 1),
             inclination: Vec::with_capacity(n),
@@ -40,15 +72,22 @@ impl SectionProfile {
             train_length_m,
             hint: std::cell::Cell::new(0),
         };
-        let (mut s, mut h, mut c) = (0.0, 0.0, 0.0);
+        // Altitude and ∫ curve resistance are 0 at the start station: the lead-in is below 0.
+        let curve_of = |sub: &Subsection| sub.curve_radius_m.map_or(0.0, curve_resistance_permille);
+        let lead_curve: f64 = lead.iter().map(|s| curve_of(s) * s.length_m).sum();
+        let (mut s, mut h, mut c) = (-covered, -rise, -lead_curve);
         p.bounds.push(s);
         p.altitude.push(h);
         p.curve_cum.push(c);
-        for sub in &section.subsections {
-            let curve = sub.curve_radius_m.map_or(0.0, curve_resistance_permille);
+        for (k, sub) in lead.iter().copied().chain(&section.subsections).enumerate() {
+            let curve = curve_of(sub);
             s += sub.length_m;
             h += sub.altitude_difference_m;
             c += curve * sub.length_m;
+            if k + 1 == lead.len() {
+                // The start station exactly at 0, whatever the rounding of the sums.
+                (s, h, c) = (0.0, 0.0, 0.0);
+            }
             p.bounds.push(s);
             p.altitude.push(h);
             p.curve_cum.push(c);
@@ -99,8 +138,14 @@ impl SectionProfile {
         ((h1 - h0) / l, (c1 - c0) / l)
     }
 
+    /// Altitude gained from the start station to the destination.
     pub fn altitude_gain_m(&self) -> f64 {
         *self.altitude.last().unwrap_or(&0.0)
+    }
+
+    /// The speed limit under the head at `x` (the subsection containing it), m/s.
+    pub fn limit_at(&self, x: f64) -> f64 {
+        self.limit_mps[self.index_at(x)]
     }
 }
 
@@ -129,5 +174,28 @@ mod tests {
         assert!((p.train_mean(1500.0).0 - 0.010).abs() < 1e-12);
         // Before the start the first gradient continues.
         assert!((p.train_mean(20.0).0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_lead_in_carries_the_previous_sections_under_the_standing_train() {
+        // Previous section: 1000 m flat, then 60 m at +30 ‰ limited to 40 km/h; the train is 75 m.
+        let mut slow = sub(60.0, 1.8);
+        slow.max_speed_kmh = 40.0;
+        let before = [Section { subsections: vec![sub(1000.0, 0.0), slow], ..Default::default() }];
+        let s = Section { subsections: vec![sub(500.0, 0.0)], ..Default::default() };
+        let p = SectionProfile::with_lead_in(&before, &s, 75.0);
+        assert_eq!(p.lead_in_m, 1060.0, "whole subsections until 75 m are covered");
+        assert_eq!(p.bounds.first(), Some(&-1060.0));
+        assert_eq!(p.length_m, 500.0);
+        // Standing at the station: 60 of 75 m on +30 ‰, 15 m on the flat.
+        assert!((p.train_mean(0.0).0 - 0.030 * 60.0 / 75.0).abs() < 1e-12, "{:?}", p.train_mean(0.0));
+        // 30 m out: 30 m of the train still on the climb.
+        assert!((p.train_mean(45.0).0 - 0.030 * 30.0 / 75.0).abs() < 1e-12);
+        assert!(p.train_mean(75.0).0.abs() < 1e-12, "the tail has left the climb");
+        assert_eq!(p.limit_at(-1.0), 40.0 * KMH);
+        assert_eq!(p.limit_at(0.0), 100.0 * KMH, "the head is on the new section");
+        assert_eq!(p.altitude_gain_m(), 0.0);
+        // Without a lead-in the climb is unknown to the section.
+        assert!(SectionProfile::new(&s, 75.0).train_mean(0.0).0.abs() < 1e-12);
     }
 }

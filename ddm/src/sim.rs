@@ -228,7 +228,7 @@ pub fn simulate(
     let mut books = Books::default();
     let mut modules: Vec<(ModuleKind, ModuleTotals)> = Vec::new();
     for (i, section) in track.sections.iter().enumerate() {
-        let profile = SectionProfile::new(section, vehicle.length_m);
+        let profile = SectionProfile::with_lead_in(&track.sections[..i], section, vehicle.length_m);
 
         // Dwell in the start station.
         run.dwell(
@@ -303,7 +303,7 @@ impl Run<'_> {
     /// The speed envelope of section `i`, capped at `cap_mps`, or where braking is impossible.
     fn envelope(&self, i: usize, profile: &SectionProfile, cap_mps: f64) -> Result<Envelope, RunError> {
         Envelope::build(profile, self.vehicle, cap_mps, self.opts.grid_m).map_err(|b| RunError::CannotBrake {
-            section: i + 1,
+            section: i,
             label: self.label(i),
             offset_m: b.offset_m,
             gradient_permille: b.gradient_permille,
@@ -346,7 +346,7 @@ impl Run<'_> {
             self.t += dt;
             left -= dt;
             if let Some(s) = self.series.as_mut() {
-                let lim = profile.limit_mps[0];
+                let lim = profile.limit_at(0.0);
                 push_row(
                     s,
                     self.t,
@@ -366,7 +366,7 @@ impl Run<'_> {
 
     fn exhausted(&self, i: usize, offset_m: f64, shortfall_w: f64, em: &EnergyManager) -> RunError {
         RunError::EnergyExhausted {
-            section: i + 1,
+            section: i,
             label: self.label(i),
             offset_m,
             shortfall_kw: shortfall_w / 1e3,
@@ -398,7 +398,7 @@ impl Run<'_> {
             if step.v1 <= 0.0 && !step.arrived && v <= 0.0 {
                 let r = adc.resistances(0.0, s);
                 return Err(RunError::Stalled {
-                    section: i + 1,
+                    section: i,
                     label: self.label(i),
                     offset_m: s,
                     gradient_permille: -r.gradient_n / (vehicle.mass_kg * G) * 1e3,
@@ -445,7 +445,7 @@ impl Run<'_> {
             }
         }
         Err(RunError::NoArrival {
-            section: i + 1,
+            section: i,
             label: self.label(i),
             steps: max_steps,
             offset_m: s,
@@ -484,22 +484,36 @@ impl Run<'_> {
         if t_min > target_s + tolerance {
             return Ok((Timing::Infeasible { shortfall_s: t_min - target_s }, full, no_coast));
         }
+        // A trial that fails (a slow one can drain a storage with the auxiliaries before it
+        // arrives) only bounds the search from below: its parameter is too slow to use.
         let lo_speed = 1.0f64.min(top);
-        let (t_lo, _) = trial(lo_speed)?;
+        let t_lo = trial(lo_speed).ok().map(|(t, _)| t);
         let finish = |p: f64, env: Option<Envelope>, full: Envelope| (env.unwrap_or(full), setup(p).1);
-        if t_lo < target_s {
+        if let Some(t_lo) = t_lo.filter(|t| *t < target_s) {
             let (env, params) = finish(lo_speed, trial(lo_speed)?.1, full);
             return Ok((Timing::Early { margin_s: target_s - t_lo }, env, params));
         }
-        // Illinois false position on T(p) − target, bracketed by [lo_speed, top].
-        let (mut a, mut fa) = (lo_speed, t_lo - target_s);
+        // Illinois false position on T(p) − target, bracketed by [lo_speed, top]; bisection
+        // while the slow end is a failed trial (no value to interpolate with).
+        let (mut a, mut fa) = (lo_speed, t_lo.map(|t| t - target_s));
         let (mut b, mut fb) = (top, t_min - target_s);
         let mut best = (b, fb.abs());
         let mut side = 0i8;
         for _ in 0..60 {
-            let c = if (fa - fb).abs() > 1e-12 { b - fb * (b - a) / (fb - fa) } else { 0.5 * (a + b) };
+            let c = match fa {
+                Some(fa) if (fa - fb).abs() > 1e-12 => b - fb * (b - a) / (fb - fa),
+                _ => 0.5 * (a + b),
+            };
             let c = if c.is_finite() && c > a.min(b) && c < a.max(b) { c } else { 0.5 * (a + b) };
-            let (tc, _) = trial(c)?;
+            let Ok((tc, _)) = trial(c) else {
+                a = c;
+                fa = None;
+                side = 0;
+                if (b - a).abs() < 1e-6 {
+                    break;
+                }
+                continue;
+            };
             let fc = tc - target_s;
             if fc.abs() < best.1 {
                 best = (c, fc.abs());
@@ -511,12 +525,12 @@ impl Run<'_> {
                 b = c;
                 fb = fc;
                 if side == 1 {
-                    fa *= 0.5;
+                    fa = fa.map(|f| f * 0.5);
                 }
                 side = 1;
             } else {
                 a = c;
-                fa = fc;
+                fa = Some(fc);
                 if side == -1 {
                     fb *= 0.5;
                 }

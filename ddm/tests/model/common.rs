@@ -114,7 +114,8 @@ pub fn run(track: &Track, vehicle: &Vehicle, strategy: Strategy, dt: f64) -> Run
 }
 
 /// What every run must satisfy: the energy books close to 0.1 %, stops on the station point,
-/// the speed limit under the train never exceeded by more than 0.5 km/h.
+/// the speed limit under the whole train never exceeded by more than 0.5 km/h (along the line,
+/// across section starts).
 pub fn check_invariants(track: &Track, vehicle: &Vehicle, r: &RunResult) {
     let imbalance = r.books.relative_imbalance();
     assert!(imbalance.abs() < 1e-3, "energy books do not close: relative error {imbalance:e}");
@@ -132,23 +133,24 @@ pub fn check_invariants(track: &Track, vehicle: &Vehicle, r: &RunResult) {
         assert!((last - end).abs() < 1.0, "section {k}: stopped at {last:.2} m, station at {end:.2} m");
         start = end;
     }
-    // The limit under the whole train, computed from the track itself.
-    let mut offsets = vec![0.0];
+    // The limit under the whole train, computed from the track itself, line-continuously: a
+    // train leaving a station still has its tail on the section it came from.
+    let mut subs: Vec<(f64, f64, f64)> = Vec::new(); // (from, to, limit km/h) along the line
+    let mut x = 0.0;
     for sec in &track.sections {
-        offsets.push(offsets.last().unwrap() + sec.length_m());
+        for sub in &sec.subsections {
+            subs.push((x, x + sub.length_m, sub.max_speed_kmh));
+            x += sub.length_m;
+        }
     }
     for i in 0..s.len() {
-        let k = s.section[i] as usize;
-        let head = s.s_m[i] - offsets[k];
+        let head = s.s_m[i];
         let tail = head - vehicle.length_m;
-        let mut x = 0.0;
         let mut limit = vehicle.max_speed_mps * 3.6;
-        for sub in &track.sections[k].subsections {
-            let (a, b) = (x, x + sub.length_m);
+        for &(a, b, l) in &subs {
             if b > tail && a < head.max(1e-9) {
-                limit = limit.min(sub.max_speed_kmh);
+                limit = limit.min(l);
             }
-            x = b;
         }
         let v = s.v_mps[i] * 3.6;
         assert!(v <= limit + 0.5, "row {i}: {v:.2} km/h above the limit {limit:.1} km/h at {:.1} m", s.s_m[i]);

@@ -108,7 +108,7 @@ fn a_train_too_weak_for_the_gradient_reports_where_it_stalls() {
     let err = ddm::simulate(&t, &v, Strategy::MinimumTime, &Default::default()).unwrap_err();
     match err {
         ddm::RunError::Stalled { section, offset_m, gradient_permille, tractive_force_n, resistance_n, .. } => {
-            assert_eq!(section, 1);
+            assert_eq!(section, 0, "sections are numbered from 0, as in summary.json");
             assert!(offset_m > 1000.0 && offset_m < 4000.0, "offset {offset_m}");
             assert!(gradient_permille > 20.0);
             assert!(tractive_force_n < resistance_n);
@@ -129,4 +129,29 @@ fn braking_uses_the_service_deceleration_and_stops_on_the_point() {
         assert!((s.a_mps2[i] + 0.5).abs() < 0.01, "row {i}: a = {}", s.a_mps2[i]);
     }
     assert!((s.s_m[s.len() - 1] - 5000.0).abs() < 1e-6);
+}
+
+/// A train standing at a station reaches back into the section it came from: leaving, it may
+/// not speed up before its tail has left a slower zone there, and the gradient under its tail
+/// acts on it (issue 10, defect 1).
+#[test]
+fn leaving_a_station_the_tail_still_feels_the_section_it_came_from() {
+    // The last 100 m before the station are limited to 40 km/h and climb at 30 ‰.
+    let t = track(vec![vec![sub(2000.0, 0.0, 100.0), sub(100.0, 30.0, 40.0)], vec![sub(3000.0, 0.0, 120.0)]]);
+    // 50 m long, strong enough to pass 40 km/h within 25 m.
+    let v = test_vehicle((0.0, 0.0, 0.0), 300.0, 3000.0, "");
+    // The limits and train-length rule along the line are checked by `run` (check_invariants).
+    let r = run(&t, &v, Strategy::MinimumTime, 0.25);
+    let s = r.series.as_ref().unwrap();
+    let start = t.sections[0].length_m();
+    let leaving: Vec<usize> = (0..s.len()).filter(|&i| s.section[i] == 1 && s.v_mps[i] > 0.0).collect();
+    let first = leaving[0];
+    // On the first step the whole train but a metre or two is still on the climb.
+    let full = -v.mass_kg * 9.80665 * (0.030f64.atan().sin());
+    assert!(s.f_gradient_n[first] < 0.9 * full, "gradient force {} N, climb alone {full} N", s.f_gradient_n[first]);
+    // Until the tail has cleared the zone (head 50 m past the station) it stays at 40 km/h.
+    for &i in leaving.iter().filter(|&&i| s.s_m[i] - start < 50.0) {
+        assert!(s.v_mps[i] * 3.6 <= 40.5, "{:.1} km/h with the head {:.1} m out", s.v_mps[i] * 3.6, s.s_m[i] - start);
+    }
+    assert!(leaving.iter().any(|&i| s.v_mps[i] * 3.6 > 60.0), "it speeds up once the tail is clear");
 }

@@ -41,6 +41,42 @@ fn coast_cruise_meets_track_times_and_coasts() {
     assert!(coasting > 100, "only {coasting} coasting steps");
 }
 
+/// Strategy 3 coasts wherever time allows: also in sections that begin with a restriction
+/// below the cruise speed (issue 10, defect 3: six of the fourteen never coasted and needed
+/// exactly the traction energy of constant speed).
+#[test]
+fn coast_cruise_coasts_in_every_section_and_needs_less_than_constant_speed() {
+    let (t, v) = (ulm_track(), vehicle("vt612"));
+    let cc = run(&t, &v, Strategy::CoastCruise, 1.0);
+    let cs = run(&t, &v, Strategy::ConstantSpeed, 1.0);
+    let s = cc.series.as_ref().unwrap();
+    for (a, b) in cc.sections.iter().zip(&cs.sections) {
+        let coasting = (0..s.len())
+            .filter(|&i| s.section[i] as usize == a.index && s.state[i] == ddm::DrivingState::Coast)
+            .count();
+        assert!(coasting >= 5, "section {}: {coasting} coasting steps", a.index);
+        let (ea, eb) = (a.books.wheel_traction_j / 3.6e6, b.books.wheel_traction_j / 3.6e6);
+        assert!(ea < eb - 0.05, "section {}: coast-cruise {ea:.4} kWh, constant speed {eb:.4} kWh", a.index);
+    }
+}
+
+/// A slow trial of the speed search may drain a battery train's storage with the auxiliaries
+/// before it arrives; that trial only bounds the search (issue 10, defect 2: the FLIRT Akku's
+/// timed runs failed where its minimum-time run succeeds with 147.6 kWh left).
+#[test]
+fn a_failing_trial_of_the_speed_search_does_not_end_the_run() {
+    let (t, v) = (ulm_track(), vehicle("flirt-akku"));
+    ddm::simulate(&t, &v, Strategy::MinimumTime, &Default::default()).expect("minimum time runs");
+    for strategy in [Strategy::ConstantSpeed, Strategy::CoastCruise] {
+        let r =
+            ddm::simulate(&t, &v, strategy, &Default::default()).unwrap_or_else(|e| panic!("{}: {e}", strategy.name()));
+        check_invariants(&t, &v, &r);
+        for s in &r.sections {
+            assert!(matches!(s.timing, Timing::Met { .. }), "{}: section {}: {:?}", strategy.name(), s.index, s.timing);
+        }
+    }
+}
+
 #[test]
 fn an_infeasible_track_time_is_reported_with_its_shortfall() {
     let v = test_vehicle((2000.0, 0.0, 5.0), 150.0, 1000.0, "");

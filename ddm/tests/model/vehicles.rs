@@ -93,7 +93,7 @@ fn every_vehicle_drives_the_validation_track() {
             Ok(r) => check_invariants(&t, &v, &r),
             // An EMU has no energy on board: past the wire at Neu-Ulm it must say so, and where.
             Err(ddm::RunError::EnergyExhausted { section, offset_m, .. }) if v.id == "mireo-emu" => {
-                assert_eq!((section, offset_m), (2, 0.0), "the EMU stops where the wire ends");
+                assert_eq!((section, offset_m), (1, 0.0), "the EMU stops where the wire ends");
             }
             Err(e) => panic!("{}: {e}", f.display()),
         }
