@@ -219,3 +219,49 @@ fn an_unknown_strategy_is_a_clear_usage_error() {
         String::from_utf8_lossy(&o.stderr).contains("expected min-time (1), constant-speed (2) or coast-cruise (3)")
     );
 }
+
+/// track.xsd and the reader agree on every rule about a subsection's gradient: both accept or
+/// both reject (issue 10, defect 4), and the one rule XSD 1.0 cannot state is named in the
+/// schema and checked here as the reader's alone.
+#[test]
+fn schema_and_reader_agree_on_the_gradient_rules() {
+    let cases = [
+        // (case, gradient attributes, schema accepts, reader accepts)
+        ("both attributes, consistent", r#"altitude_difference_m="2" inclination_permille="2""#, true, true),
+        ("the rise alone", r#"altitude_difference_m="2""#, true, true),
+        (
+            "a contradicting inclination (the rise defines the gradient)",
+            r#"altitude_difference_m="12" inclination_permille="2""#,
+            true,
+            true,
+        ),
+        ("the inclination alone", r#"inclination_permille="2""#, false, false),
+        ("no gradient at all", "", false, false),
+        (
+            "a stated inclination beyond 100 ‰",
+            r#"altitude_difference_m="150" inclination_permille="150""#,
+            false,
+            false,
+        ),
+        // Across attributes: XSD 1.0 cannot compute rise / length (stated in the schema).
+        ("a rise beyond 100 ‰, no inclination", r#"altitude_difference_m="150""#, true, false),
+    ];
+    let dir = out_dir("schema-rules");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (k, (case, gradient, schema_ok, reader_ok)) in cases.iter().enumerate() {
+        let text = format!(
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<track id=\"t\" name=\"t\">\n  <stations>\n    <station id=\"A\" name=\"Alpha\"/>\n    <station id=\"B\" name=\"Beta\"/>\n  </stations>\n  <section from=\"A\" to=\"B\" stationary_time_s=\"0\">\n    <subsection length_m=\"1000\" {gradient} max_speed_kmh=\"100\" power_supply_type=\"0\" power_supply_kw=\"N/A\"/>\n  </section>\n</track>\n"
+        );
+        let path = dir.join(format!("case-{k}.xml"));
+        std::fs::write(&path, &text).unwrap();
+        let o = Command::new("xmllint")
+            .args(["--noout", "--schema", "data/schema/track.xsd", path.to_str().unwrap()])
+            .current_dir(root())
+            .output()
+            .expect("xmllint is needed for this test; `make test` installs it (Debian: libxml2-utils)");
+        assert_eq!(o.status.success(), *schema_ok, "{case}: xmllint: {}", String::from_utf8_lossy(&o.stderr));
+        let read = ddm::read_track(&path);
+        assert_eq!(read.is_ok(), *reader_ok, "{case}: reader: {read:?}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}

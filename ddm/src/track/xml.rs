@@ -297,7 +297,7 @@ impl Validator<'_> {
         for (i, s) in raw.stations.stations.into_iter().enumerate() {
             let at = At {
                 line: self.lines.stations.get(i).copied().unwrap_or(track_at.line),
-                element: format!("station {} ({})", i + 1, s.id),
+                element: format!("station {} ({})", i, s.id),
             };
             if stations.iter().any(|o: &Station| o.id == s.id) {
                 return Err(self.err(&at, format!("attribute id = {:?}: expected a unique station id", s.id)));
@@ -334,8 +334,8 @@ impl Validator<'_> {
         for (i, s) in raw.sections.into_iter().enumerate() {
             let name = |id: &str| stations.iter().find(|st| st.id == id).map(|st| st.name.clone());
             let label = match (name(&s.from), name(&s.to)) {
-                (Some(a), Some(b)) => format!("section {} ({a} → {b})", i + 1),
-                _ => format!("section {} ({} → {})", i + 1, s.from, s.to),
+                (Some(a), Some(b)) => format!("section {} ({a} → {b})", i),
+                _ => format!("section {} ({} → {})", i, s.from, s.to),
             };
             let at = At { line: self.lines.sections.get(i).copied().unwrap_or(track_at.line), element: label };
             for (attr, id) in [("from", &s.from), ("to", &s.to)] {
@@ -385,7 +385,7 @@ impl Validator<'_> {
         for (j, sub) in s.subsections.into_iter().enumerate() {
             let sub_at = At {
                 line: self.lines.subsections.get(index).and_then(|l| l.get(j)).copied().unwrap_or(at.line),
-                element: format!("{}, subsection {}", at.element, j + 1),
+                element: format!("{}, subsection {}", at.element, j),
             };
             subsections.push(self.subsection(&sub_at, sub)?);
         }
@@ -415,37 +415,31 @@ impl Validator<'_> {
         if speed <= 0.0 {
             return Err(self.err(at, format!("attribute max_speed_kmh = {speed}: expected a speed limit > 0 km/h")));
         }
-        let dh = self.number(at, "altitude_difference_m", &s.altitude_difference_m)?;
-        let incl = self.number(at, "inclination_permille", &s.inclination_permille)?;
-        let (dh, incl) = match (dh, incl) {
-            (Some(dh), Some(incl)) => {
-                let implied = length * incl / 1000.0;
-                if (dh - implied).abs() > 0.05 + 0.005 * dh.abs() {
-                    return Err(self.err(
-                        at,
-                        format!(
-                            "attribute altitude_difference_m = {dh} contradicts inclination_permille = {incl} \
-                             over length_m = {length}: expected {implied:.2} m (± 0.05 m + 0.5 %)"
-                        ),
-                    ));
-                }
-                (dh, incl)
-            }
-            (Some(dh), None) => (dh, dh / length * 1000.0),
-            (None, Some(incl)) => (length * incl / 1000.0, incl),
-            (None, None) => {
-                return Err(self.err(
-                    at,
-                    "attributes altitude_difference_m and inclination_permille are both missing: \
-                     expected at least one"
-                        .into(),
-                ));
-            }
-        };
-        if incl.abs() > 100.0 {
+        // The rise is the gradient's definition (required, as in track.xsd); the inclination is
+        // informative, for readers of the file: kept as written, never driven on. A stated
+        // inclination that contradicts the rise is therefore accepted, as the schema accepts it.
+        let dh = self.required(
+            at,
+            "altitude_difference_m",
+            &s.altitude_difference_m,
+            "the subsection's rise in m (< 0 falling)",
+        )?;
+        let stated = self.number(at, "inclination_permille", &s.inclination_permille)?;
+        let implied = dh / length * 1000.0;
+        if let Some(incl) = stated.filter(|i| i.abs() > 100.0) {
             return Err(self.err(
                 at,
                 format!("attribute inclination_permille = {incl}: expected −100 … 100 ‰ for adhesion railways"),
+            ));
+        }
+        let incl = stated.unwrap_or(implied);
+        if implied.abs() > 100.0 {
+            return Err(self.err(
+                at,
+                format!(
+                    "attribute altitude_difference_m = {dh} over length_m = {length} is {implied:.1} ‰: \
+                     expected −100 … 100 ‰ for adhesion railways"
+                ),
             ));
         }
         let supply_type = match s.power_supply_type.as_deref().map(str::trim) {

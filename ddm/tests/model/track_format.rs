@@ -65,13 +65,13 @@ fn good_document_reads() {
 #[test]
 fn missing_length_is_rejected() {
     let s = GOOD_SUB.replace(r#"length_m="1000" "#, "");
-    rejects(&doc(&section(&s)), 8, &["section 1 (Alpha → Beta), subsection 1", "length_m", "missing"]);
+    rejects(&doc(&section(&s)), 8, &["section 0 (Alpha → Beta), subsection 0", "length_m", "missing"]);
 }
 
 #[test]
 fn negative_length_is_rejected() {
     let s = GOOD_SUB.replace(r#"length_m="1000""#, r#"length_m="-5""#);
-    rejects(&doc(&section(&s)), 8, &["subsection 1", "length_m = -5", "expected a length > 0 m"]);
+    rejects(&doc(&section(&s)), 8, &["subsection 0", "length_m = -5", "expected a length > 0 m"]);
 }
 
 #[test]
@@ -87,9 +87,25 @@ fn zero_speed_is_rejected() {
 }
 
 #[test]
-fn altitude_contradicting_inclination_is_rejected() {
+fn the_rise_defines_the_gradient_and_a_contradicting_inclination_is_kept_as_written() {
     let s = GOOD_SUB.replace(r#"altitude_difference_m="2""#, r#"altitude_difference_m="12""#);
-    rejects(&doc(&section(&s)), 8, &["altitude_difference_m = 12", "inclination_permille = 2", "expected 2.00 m"]);
+    let t = read_track_str(&doc(&section(&s)), "contradicting.xml").expect("accepted, as by track.xsd");
+    let sub = &t.sections[0].subsections[0];
+    assert_eq!((sub.altitude_difference_m, sub.inclination_permille), (12.0, 2.0), "kept as written");
+    let p = ddm::profile::SectionProfile::new(&t.sections[0], 0.0);
+    assert!((p.train_mean(500.0).0 - 0.012).abs() < 1e-12, "driven on the rise: 12 m over 1000 m");
+}
+
+#[test]
+fn a_subsection_without_its_rise_is_rejected() {
+    let s = GOOD_SUB.replace(r#"altitude_difference_m="2" "#, "");
+    rejects(&doc(&section(&s)), 8, &["altitude_difference_m", "missing", "rise"]);
+}
+
+#[test]
+fn a_rise_steeper_than_100_permille_is_rejected() {
+    let s = GOOD_SUB.replace(r#"altitude_difference_m="2" inclination_permille="2""#, r#"altitude_difference_m="120""#);
+    rejects(&doc(&section(&s)), 8, &["altitude_difference_m = 120", "120.0 ‰", "−100 … 100 ‰"]);
 }
 
 #[test]
@@ -110,7 +126,7 @@ fn empty_track_is_rejected() {
 #[test]
 fn section_without_subsections_is_rejected() {
     let text = doc("  <section from=\"A\" to=\"B\" stationary_time_s=\"0\">\n  </section>\n");
-    rejects(&text, 7, &["section 1 (Alpha → Beta)", "has no <subsection>"]);
+    rejects(&text, 7, &["section 0 (Alpha → Beta)", "has no <subsection>"]);
 }
 
 #[test]
@@ -123,7 +139,7 @@ fn unknown_station_is_rejected() {
 fn second_subsection_is_located_by_line() {
     let bad = GOOD_SUB.replace(r#"length_m="1000""#, r#"length_m="-1""#);
     let text = doc(&section(&format!("{GOOD_SUB}\n    {bad}")));
-    rejects(&text, 9, &["subsection 2", "length_m = -1"]);
+    rejects(&text, 9, &["subsection 1", "length_m = -1"]);
 }
 
 #[test]
