@@ -49,12 +49,44 @@ pub fn braking_deceleration(vehicle: &Vehicle, profile: &SectionProfile, v: f64,
     Some(vehicle.service_deceleration_mps2.max(resist / mr).min(possible))
 }
 
+/// The braking deceleration of the whole section when it is the service deceleration wherever
+/// the driver may brake (speeds up to `top`): neither the gradient and resistance can raise it
+/// above nor the brakes and adhesion hold it below. Then it is exactly the number
+/// [`braking_deceleration`] gives at every point, and the braking curves need no evaluation.
+fn constant_deceleration(vehicle: &Vehicle, profile: &SectionProfile, top: f64) -> Option<f64> {
+    let r = &vehicle.resistance;
+    // Resistance rises with speed only when no coefficient is negative.
+    if [r.rolling_n, r.bearing_n, r.bearing_n_per_mps, r.drag_n_per_mps2].iter().any(|c| !(*c >= 0.0)) {
+        return None;
+    }
+    let (m, mr, service) = (vehicle.mass_kg, vehicle.inertial_mass_kg(), vehicle.service_deceleration_mps2);
+    let (lowest, highest, curve) = profile.gradient_bounds();
+    let resist_max = r.total(top) + m * G * (sin_of_inclination(highest) + curve * 1e-3);
+    let resist_min = r.total(0.0) + m * G * sin_of_inclination(lowest);
+    let brake_min = vehicle.max_brake_force_n.min(adhesion_coefficient(top) * m * G);
+    let possible_min = (brake_min + resist_min) / mr;
+    // A margin for rounding: the bounds are computed in other orders than the points.
+    let margin = 1e-9 * service;
+    (service >= 0.02 && resist_max / mr <= service - margin && possible_min >= service + margin).then_some(service)
+}
+
 impl Envelope {
     pub fn build(
         profile: &SectionProfile,
         vehicle: &Vehicle,
         cap_mps: f64,
         grid_m: f64,
+    ) -> Result<Envelope, BrakingImpossible> {
+        Envelope::build_with(profile, vehicle, cap_mps, grid_m, true)
+    }
+
+    /// `build`, with the constant-deceleration shortcut allowed or not (tests compare both).
+    fn build_with(
+        profile: &SectionProfile,
+        vehicle: &Vehicle,
+        cap_mps: f64,
+        grid_m: f64,
+        shortcut: bool,
     ) -> Result<Envelope, BrakingImpossible> {
         let len = profile.length_m;
         let cells = (len / grid_m).ceil().max(1.0) as usize;
@@ -80,11 +112,16 @@ impl Envelope {
         // Stage 2: braking curves, one backward sweep from the stop.
         let mut v2: Vec<f64> = limit.iter().map(|v| v * v).collect();
         v2[n - 1] = 0.0;
+        let constant = if shortcut { constant_deceleration(vehicle, profile, top) } else { None };
         for i in (0..n - 1).rev() {
             let next = v2[i + 1];
             // Where even the weakest braking the driver may rely on (0.02 m/s²) stays above
             // the limit, the limit holds and nothing needs evaluating.
-            if next + 2.0 * 0.02 * ds < v2[i] {
+            if let Some(a) = constant {
+                if next + 2.0 * 0.02 * ds < v2[i] {
+                    v2[i] = v2[i].min(next + 2.0 * a * ds);
+                }
+            } else if next + 2.0 * 0.02 * ds < v2[i] {
                 let s = (i + 1) as f64 * ds;
                 let a = braking_deceleration(vehicle, profile, next.sqrt(), s);
                 match a {
@@ -130,5 +167,55 @@ fn impossible(vehicle: &Vehicle, profile: &SectionProfile, s: f64) -> BrakingImp
         gradient_permille: grade * 1e3,
         brake_force_n: vehicle.max_brake_force_n,
         gradient_force_n: -vehicle.mass_kg * G * sin_of_inclination(grade),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn root() -> std::path::PathBuf {
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    /// The shortcut gives bit for bit the envelope that evaluating every point gives, and it
+    /// is taken where it applies (else this test would compare nothing).
+    #[test]
+    fn the_constant_deceleration_shortcut_changes_no_bit() {
+        let track = crate::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
+        let mut taken = 0;
+        for name in ["vt612", "flirt-akku", "vt642-supercap"] {
+            let v = Vehicle::load(&root().join(format!("config/vehicles/{name}.toml"))).unwrap();
+            for (i, section) in track.sections.iter().enumerate() {
+                let p = SectionProfile::with_lead_in(&track.sections[..i], section, v.length_m);
+                for cap in [f64::INFINITY, 15.0] {
+                    let fast = Envelope::build_with(&p, &v, cap, 2.0, true).unwrap();
+                    let slow = Envelope::build_with(&p, &v, cap, 2.0, false).unwrap();
+                    assert_eq!(fast.v2, slow.v2, "{name}, section {i}, cap {cap}");
+                    taken += usize::from(constant_deceleration(&v, &p, v.max_speed_mps.min(cap)).is_some());
+                }
+            }
+        }
+        assert!(taken > 40, "shortcut taken in {taken} of 84 envelopes");
+    }
+
+    /// Where the gradient can hold the train back harder than the service brake (a steep climb
+    /// for a weakly braked train), the shortcut does not apply.
+    #[test]
+    fn a_steep_climb_or_weak_brakes_need_every_point_evaluated() {
+        let v = Vehicle::load(&root().join("config/vehicles/vt612.toml")).unwrap();
+        let sub = |dh: f64| crate::track::Subsection {
+            length_m: 1000.0,
+            altitude_difference_m: dh,
+            inclination_permille: dh,
+            max_speed_kmh: 100.0,
+            ..Default::default()
+        };
+        let steep = crate::track::Section { subsections: vec![sub(0.0), sub(80.0)], ..Default::default() };
+        assert!(constant_deceleration(&v, &SectionProfile::new(&steep, v.length_m), 30.0).is_none());
+        let flat = crate::track::Section { subsections: vec![sub(0.0)], ..Default::default() };
+        let weak = Vehicle { max_brake_force_n: 1e3, ..v.clone() };
+        assert!(constant_deceleration(&weak, &SectionProfile::new(&flat, v.length_m), 30.0).is_none());
+        assert!(constant_deceleration(&v, &SectionProfile::new(&flat, v.length_m), 30.0).is_some());
     }
 }

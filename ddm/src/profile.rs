@@ -139,6 +139,15 @@ impl SectionProfile {
     }
 
     /// Altitude gained from the start station to the destination.
+    /// The lowest and highest inclination (ratio) and the highest curve resistance (‰) of any
+    /// subsection, lead-in included: every average over the train lies within them.
+    pub fn gradient_bounds(&self) -> (f64, f64, f64) {
+        let lo = self.inclination.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = self.inclination.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let curve = self.curve_permille.iter().copied().fold(0.0, f64::max);
+        (lo, hi, curve)
+    }
+
     pub fn altitude_gain_m(&self) -> f64 {
         *self.altitude.last().unwrap_or(&0.0)
     }

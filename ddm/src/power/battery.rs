@@ -23,6 +23,9 @@ pub struct Battery {
     max_discharge_w: f64,
     max_charge_w: f64,
     curve: Vec<(f64, f64)>,
+    /// The curve as segments `(from, to, a, b)` of the C-rate with η = dcdc·(a + b·x) on each,
+    /// the ends extended flat: what `apply` solves on exactly.
+    segments: Vec<(f64, f64, f64, f64)>,
     dcdc: f64,
     mass_kg: f64,
     volume_m3: f64,
@@ -32,14 +35,28 @@ pub struct Battery {
 
 impl Battery {
     pub fn new(f: &BatteryFile) -> Battery {
+        let curve: Vec<(f64, f64)> = f.efficiency_curve.iter().map(|[x, y]| (*x, *y)).collect();
+        let mut segments = Vec::with_capacity(curve.len() + 1);
+        if let (Some(&(x0, e0)), Some(&(xn, en))) = (curve.first(), curve.last()) {
+            segments.push((f64::NEG_INFINITY, x0, e0, 0.0));
+            for w in curve.windows(2) {
+                let ((xa, ea), (xb, eb)) = (w[0], w[1]);
+                if xb > xa {
+                    let b = (eb - ea) / (xb - xa);
+                    segments.push((xa, xb, ea - b * xa, b));
+                }
+            }
+            segments.push((xn, f64::INFINITY, en, 0.0));
+        }
         Battery {
+            segments,
             capacity_j: f.capacity_kwh * 3.6e6,
             capacity_wh: f.capacity_kwh * 1e3,
             soc_min: f.soc_min,
             soc_max: f.soc_max,
             max_discharge_w: f.max_discharge_c_rate * f.capacity_kwh * 1e3,
             max_charge_w: f.max_charge_c_rate * f.capacity_kwh * 1e3,
-            curve: f.efficiency_curve.iter().map(|[x, y]| (*x, *y)).collect(),
+            curve,
             dcdc: f.dcdc_efficiency,
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
@@ -58,6 +75,42 @@ impl Battery {
 
     fn cell_efficiency(&self, cell_w: f64) -> f64 {
         interpolate(&self.curve, cell_w.abs() / self.capacity_wh) * self.dcdc
+    }
+
+    /// The cell power (> 0 discharging) that puts `bus_w` on the bus, solved exactly: on a
+    /// segment where η = d·(a + b·x) of the C-rate x, discharging (bus = cell·η) is a quadratic
+    /// in x and charging (cell = bus·η) a linear equation. Both relations rise with x, so the
+    /// first segment whose solution lies on it is the one.
+    fn cell_power(&self, bus_w: f64) -> f64 {
+        if bus_w == 0.0 || self.capacity_wh <= 0.0 {
+            return 0.0;
+        }
+        let y = bus_w.abs() / self.capacity_wh;
+        let d = self.dcdc;
+        for &(from, to, a, b) in &self.segments {
+            let x = if bus_w > 0.0 {
+                // d·b·x² + d·a·x − y = 0, the root that is positive, in its stable form.
+                let disc = (d * a) * (d * a) + 4.0 * d * b * y;
+                if disc < 0.0 {
+                    continue;
+                }
+                2.0 * y / (d * a + disc.sqrt())
+            } else {
+                // x = y·d·(a + b·x)
+                y * d * a / (1.0 - y * d * b)
+            };
+            let slack = 1e-12 * (1.0 + x.abs());
+            if x.is_finite() && x >= 0.0 && x >= from - slack && x <= to + slack {
+                return bus_w.signum() * x * self.capacity_wh;
+            }
+        }
+        // Not reached for a curve of positive efficiencies; the fixed point as a fallback.
+        let mut cell_w = bus_w;
+        for _ in 0..50 {
+            let eta = self.cell_efficiency(cell_w);
+            cell_w = if bus_w >= 0.0 { bus_w / eta } else { bus_w * eta };
+        }
+        cell_w
     }
 }
 
@@ -81,18 +134,7 @@ impl PowerModule for Battery {
     }
 
     fn apply(&mut self, bus_w: f64, ctx: &StepContext) -> Flow {
-        // Cell power for the bus power asked; the efficiency depends on the cell power, so
-        // solve by fixed point (converges in a few rounds: the curve is flat).
-        let mut cell_w = bus_w;
-        for _ in 0..8 {
-            let eta = self.cell_efficiency(cell_w);
-            let next = if bus_w >= 0.0 { bus_w / eta } else { bus_w * eta };
-            let settled = (next - cell_w).abs() <= 1e-12 * next.abs();
-            cell_w = next;
-            if settled {
-                break;
-            }
-        }
+        let cell_w = self.cell_power(bus_w);
         self.state.soc -= cell_w * ctx.dt_s / self.capacity_j;
         self.state.cell_w = cell_w;
         self.state.bus_w = bus_w;
@@ -133,5 +175,34 @@ impl PowerModule for Battery {
     }
     fn box_clone(&self) -> Box<dyn PowerModule> {
         Box::new(self.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn battery() -> Battery {
+        let f: BatteryFile = toml::from_str(
+            "capacity_kwh = 150\nsoc_min = 0.1\nsoc_max = 0.9\nsoc_initial = 0.5\nmax_discharge_c_rate = 3\n\
+             max_charge_c_rate = 3\nefficiency_curve = [[0.0, 0.99], [1.0, 0.978], [2.0, 0.95], [3.0, 0.92]]\n\
+             dcdc_efficiency = 0.97\nmass_kg = 1500\nvolume_m3 = 1.5",
+        )
+        .unwrap();
+        Battery::new(&f)
+    }
+
+    #[test]
+    fn the_cell_power_puts_exactly_the_bus_power_on_the_bus() {
+        let b = battery();
+        // From a trickle to beyond the curve's last point (3.5 C), both ways.
+        for k in 1..=70 {
+            let bus = k as f64 * 7.5e3;
+            let cell = b.cell_power(bus);
+            assert!((cell * b.cell_efficiency(cell) - bus).abs() <= 1e-9 * bus, "discharging {bus} W: cell {cell} W");
+            let cell = b.cell_power(-bus);
+            assert!((cell - -bus * b.cell_efficiency(cell)).abs() <= 1e-9 * bus, "charging {bus} W: cell {cell} W");
+        }
+        assert_eq!(b.cell_power(0.0), 0.0);
     }
 }
