@@ -270,7 +270,29 @@ impl Vehicle {
                 .map_err(|e| err(&format!("power.{}", e.module), e.message))?,
             file: raw,
         };
+        // `traction.max_power_kw` is the power at the wheel: the sources' powers (engine shaft,
+        // wire, storage at the bus) less the auxiliaries, through the propulsion unit, must
+        // reach it, else the file promises a wheel power no run can give.
+        let reachable = vehicle.reachable_wheel_power_w();
+        if vehicle.max_power_w > reachable * (1.0 + 1e-6) + 1.0 {
+            return Err(err(
+                "traction.max_power_kw",
+                format!(
+                    "= {}: the wheel can get at most {:.1} kW (what the power modules deliver at their limits, less \
+                     {:.1} kW of auxiliaries, through the propulsion unit's efficiency {}): state the power at the wheel",
+                    vehicle.max_power_w / 1e3,
+                    reachable / 1e3,
+                    vehicle.file.power.auxiliaries.power_kw,
+                    vehicle.file.power.propulsion.efficiency
+                ),
+            ));
+        }
         Ok(vehicle)
+    }
+
+    /// The most power the wheel can get ([`Architecture::reachable_wheel_power_w`]). W.
+    pub fn reachable_wheel_power_w(&self) -> f64 {
+        self.architecture.reachable_wheel_power_w()
     }
 
     /// M·ρ, the inertial mass of the equation of motion.

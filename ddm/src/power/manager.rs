@@ -18,6 +18,7 @@ use super::{
     ArchitectureFile, Auxiliaries, BackupBrake, Battery, Diesel, ExternalSupply, Flow, Flywheel, FuelCell, Limits,
     ModuleKind, ModuleTotals, PowerModule, StepContext, StrategyName, Supercapacitor, Transmission,
 };
+use crate::track::SupplyType;
 
 /// The paper's propulsion-unit mass limit (3.2, from EcoTrain: axle loads), used when a
 /// vehicle file sets none. It applies to the traction drive (`[power.propulsion]`).
@@ -99,6 +100,31 @@ impl Architecture {
             ));
         }
         Ok(arch)
+    }
+
+    /// The most power the wheel can get: every power module at its rating (a wayside supply
+    /// where its kind of wire or rail is; a storage by its power limits at its initial state;
+    /// a fuel cell or engine past its ramp, judged over a long step), less the auxiliaries,
+    /// through the propulsion unit. W.
+    pub fn reachable_wheel_power_w(&self) -> f64 {
+        let Ok(em) = self.build() else { return 0.0 };
+        let ctx = |supply_type: SupplyType, dt_s: f64| StepContext {
+            dt_s,
+            v_mps: 10.0,
+            standstill: false,
+            supply_type,
+            supply_power_w: None,
+            stationary_power_w: None,
+        };
+        [SupplyType::None, SupplyType::Overhead, SupplyType::ThirdRail]
+            .into_iter()
+            .map(|supply| {
+                let (short, long) = (ctx(supply, 1.0), ctx(supply, 1e6));
+                let out: f64 =
+                    em.modules.iter().map(|m| m.limits(&short).max_out_w.max(m.limits(&long).max_out_w)).sum();
+                ((out - em.aux.demand_w(&short)) * em.efficiency).max(0.0)
+            })
+            .fold(0.0, f64::max)
     }
 
     /// A fresh energy manager with every enabled module at its initial state.

@@ -91,7 +91,7 @@ volume_m3 = 1
 [power.auxiliaries]
 power_kw = 0
 [power.diesel]
-max_power_kw = 100000
+max_power_kw = {diesel_kw}
 efficiency_curve = [[0.0, 0.4], [1.0, 0.4]]
 idle_fuel_kw = 0
 fuel_kwh_per_l = 9.8
@@ -101,7 +101,11 @@ volume_m3 = 1
 "#,
         a = davis.0,
         b = davis.1,
-        c = davis.2
+        c = davis.2,
+        // An engine beyond the wheel's power, so that `power_kw` at the wheel is reachable
+        // (within the engine's admissible 1 GW; "far away" stays far away at 0.9 GW).
+        diesel_kw = (2.0 * power_kw).clamp(100_000.0, 1.0e6),
+        power_kw = power_kw.min(0.9e6),
     );
     Vehicle::from_toml(&text, "test vehicle").expect("test vehicle is valid")
 }

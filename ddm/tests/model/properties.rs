@@ -46,7 +46,12 @@ proptest! {
         let text = text
             .replace("capacity_kwh = 150.0", &format!("capacity_kwh = {:.1}", 150.0 * scale))
             .replace("capacity_kwh = 250.0", &format!("capacity_kwh = {:.1}", 250.0 * scale));
-        let v = ddm::Vehicle::from_toml(&text, name).unwrap();
+        // A resized storage changes the power the wheel can reach: restate it, as the design
+        // framework does.
+        let mut file: ddm::vehicle::VehicleFile = toml::from_str(&text).unwrap();
+        let reachable_kw = ddm::power::Architecture::new(file.power.clone()).unwrap().reachable_wheel_power_w() / 1e3;
+        file.traction.max_power_kw = file.traction.max_power_kw.min(reachable_kw);
+        let v = ddm::Vehicle::from_file(file, name).unwrap();
         let t = track(sections);
         let strategy = [ddm::Strategy::MinimumTime, ddm::Strategy::ConstantSpeed, ddm::Strategy::CoastCruise][strategy];
         let mut t = t;

@@ -144,3 +144,25 @@ fn values_outside_their_range_are_refused_when_read_never_a_panic() {
         assert!(e.contains(names) && e.contains("expected a number in"), "{file} {replacement}: {e}");
     }
 }
+
+/// `traction.max_power_kw` is the power at the wheel and must be reachable there: the VT612's
+/// engines (1120 kW at the shaft) serve the 138 kW of auxiliaries first, and the hydrodynamic
+/// transmission passes 77.5 % (issue 10, defect 5: its file stated 868 kW, the wheel never got
+/// more than 761 kW).
+#[test]
+fn the_wheel_power_a_file_states_is_reachable_at_the_wheel() {
+    let v = vehicle("vt612");
+    let closed_form = (1120.0 - 138.0) * 0.775 * 1e3;
+    assert!((v.reachable_wheel_power_w() - closed_form).abs() < 1e-6, "{}", v.reachable_wheel_power_w());
+    assert!(v.max_power_w <= closed_form + 1e-6);
+    let text = std::fs::read_to_string(root().join("config/vehicles/vt612.toml")).unwrap();
+    let e = ddm::Vehicle::from_toml(&text.replace("max_power_kw = 761.05", "max_power_kw = 868.0"), "vt612-868")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("traction.max_power_kw") && e.contains("761.0 kW") && e.contains("138.0 kW"), "{e}");
+    // Every vehicle of the library states a wheel power it can reach.
+    for f in vehicle_files() {
+        let v = ddm::Vehicle::load(&f).unwrap();
+        assert!(v.max_power_w <= v.reachable_wheel_power_w() * (1.0 + 1e-6) + 1.0, "{}", f.display());
+    }
+}
