@@ -396,6 +396,10 @@ impl Run<'_> {
             let power = em.traction_limit_w(&ctx);
             let step = adc.step(s, v, dt, power, &mut phase);
             if step.v1 <= 0.0 && !step.arrived && v <= 0.0 {
+                // Nothing to drive with is not a stall: the power system feeds nothing here.
+                if power <= 0.0 {
+                    return Err(self.exhausted(i, s, em.aux.demand_w(&ctx).max(1.0), em));
+                }
                 let r = adc.resistances(0.0, s);
                 return Err(RunError::Stalled {
                     section: i,

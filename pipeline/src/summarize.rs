@@ -14,7 +14,7 @@ use anyhow::{Context, bail};
 use polars::prelude::{Column, DataFrame, DataType, ParquetReader, SerReader};
 
 use crate::design::catalog::ArchitectureCatalog;
-use crate::design::framework::{SIZE_VARIABLES, charger_sections};
+use crate::design::framework::{N_SIZES, SIZE_VARIABLES, charger_sections};
 use crate::output::parquet::{encode, enum_column, string_lists};
 use crate::output::plot::{color_of, xml_escape};
 
@@ -40,7 +40,7 @@ struct Best {
     architecture: String,
     feasible: bool,
     zero_emission: bool,
-    sizes: [Option<f64>; 8],
+    sizes: [Option<f64>; N_SIZES],
     lcc_eur_per_km: Option<f64>,
     co2_wtw_kg_per_km: Option<f64>,
     co2_wtw_t_per_year: Option<f64>,
@@ -191,7 +191,7 @@ fn cheapest<'a>(rows: &'a [Best], keep: impl Fn(&Best) -> bool) -> Option<&'a Be
 
 /// "534 kW diesel, 114 kWh battery".
 fn sizes_text(b: &Best) -> String {
-    const UNITS: [&str; 8] = [
+    const UNITS: [&str; N_SIZES] = [
         "kW diesel",
         "kWh battery",
         "kWh supercapacitor",
@@ -200,6 +200,7 @@ fn sizes_text(b: &Best) -> String {
         "kg H₂ tank",
         "kW overhead line",
         "kW chargers",
+        "kW third rail",
     ];
     let parts: Vec<String> =
         b.sizes.iter().zip(UNITS).filter_map(|(s, u)| s.filter(|v| *v > 0.5).map(|v| format!("{v:.0} {u}"))).collect();

@@ -54,9 +54,9 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
     let o = torpa(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let designs = read(&part(&out, "designs", "allgaeu", "immenstadt-oberstdorf"));
-    // Ten architectures, each run on its own: 12 shared out is less than 8 each, so 8 each,
+    // Eleven architectures, each run on its own: 12 shared out is less than 8 each, so 8 each,
     // over the initial population and 3 generations.
-    let children = 10 * 8 * 4;
+    let children = 11 * 8 * 4;
     let runs = read(&part(&out, "runs", "allgaeu", "immenstadt-oberstdorf"));
     let count = |c: &str| runs.column(c).unwrap().u64().unwrap().get(0).unwrap() as usize;
     assert_eq!(count("evaluations") + count("repeats"), children, "every child is evaluated or repeats a design");
@@ -112,7 +112,7 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
     assert!(failed > 0, "this track has designs that cannot run (the EMU)");
     // One best design per architecture: each architecture's lowest-LCC feasible design.
     let best = read(&part(&out, "best", "allgaeu", "immenstadt-oberstdorf"));
-    assert_eq!(best.height(), 10);
+    assert_eq!(best.height(), 11, "one row per architecture of the catalogue");
     let arch = strings(&designs, "architecture");
     let arch = arch.as_slice();
     let lcc = designs.column("lcc_eur_per_km").unwrap().f64().unwrap();

@@ -95,6 +95,10 @@ fn every_vehicle_drives_the_validation_track() {
             Err(ddm::RunError::EnergyExhausted { section, offset_m, .. }) if v.id == "mireo-emu" => {
                 assert_eq!((section, offset_m), (1, 0.0), "the EMU stops where the wire ends");
             }
+            // A third-rail unit has no pantograph: Ulm's overhead line does not feed it.
+            Err(ddm::RunError::EnergyExhausted { section, offset_m, .. }) if v.id == "s-bahn-481" => {
+                assert_eq!((section, offset_m), (0, 0.0), "the third-rail unit cannot start under a wire");
+            }
             Err(e) => panic!("{}: {e}", f.display()),
         }
     }
@@ -165,4 +169,34 @@ fn the_wheel_power_a_file_states_is_reachable_at_the_wheel() {
         let v = ddm::Vehicle::load(&f).unwrap();
         assert!(v.max_power_w <= v.reachable_wheel_power_w() * (1.0 + 1e-6) + 1.0, "{}", f.display());
     }
+}
+
+/// The third rail, exercised (issue 10, item 12): on a line with a conductor rail the S-Bahn
+/// unit takes every joule from it and gives its braking energy back to it; the books close
+/// through the shoes' efficiency; an overhead line does not feed it.
+#[test]
+fn a_third_rail_unit_runs_on_the_conductor_rail_and_only_there() {
+    let v = vehicle("s-bahn-481");
+    let rail = |supply| {
+        let mut s = sub(2500.0, 0.0, 100.0);
+        s.supply_type = supply;
+        s
+    };
+    let t = track(vec![vec![rail(ddm::track::SupplyType::ThirdRail)], vec![rail(ddm::track::SupplyType::ThirdRail)]]);
+    let r = run(&t, &v, ddm::Strategy::MinimumTime, 1.0);
+    let b = &r.books;
+    assert_eq!(b.fuel_j, 0.0);
+    assert!(b.shortfall_j == 0.0 && b.external_in_j > 0.0 && b.external_out_j > 0.0, "{b:?}");
+    // What came off the rail, through the shoes (0.97), fed the traction drive's DC link and
+    // the auxiliaries; what went back was the recuperated energy through the shoes (the rail
+    // takes it all: nothing reaches the braking resistor, the backup brake is friction alone).
+    let eta = 0.97;
+    let into_link = b.external_in_j * eta - b.external_out_j / eta;
+    let used = b.pu_bus_in_j - b.pu_bus_out_j + b.auxiliaries_j;
+    assert!((into_link - used).abs() <= 1e-6 * used, "rail {into_link} J, link {used} J");
+    assert!(r.running_time_s() < 2.0 * 2500.0 / (60.0 / 3.6), "an S-Bahn pace");
+    // Under an overhead line it cannot start.
+    let wire = track(vec![vec![rail(ddm::track::SupplyType::Overhead)]]);
+    let e = ddm::simulate(&wire, &v, ddm::Strategy::MinimumTime, &Default::default()).unwrap_err();
+    assert!(matches!(e, ddm::RunError::EnergyExhausted { section: 0, .. }), "{e}");
 }

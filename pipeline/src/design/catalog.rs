@@ -306,6 +306,7 @@ mod tests {
             ("fuel_cell_battery", true, false, false, "hydrogen"),
             ("fuel_cell_supercapacitor", true, false, false, "hydrogen"),
             ("emu", true, true, false, "electricity"),
+            ("third_rail_emu", true, true, false, "electricity"),
             ("bi_mode", false, false, false, "diesel+electricity"),
         ];
         assert_eq!(expected.len(), cat.architectures.len(), "a new architecture needs a row here");

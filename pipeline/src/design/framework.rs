@@ -27,7 +27,7 @@ use super::metrics::{Capital, Consumption, Metrics, metrics};
 const CHARGER_EFFICIENCY: f64 = 0.95;
 
 /// The size variables, in the order they follow the architecture choice in x̄.
-pub const SIZE_VARIABLES: [&str; 8] = [
+pub const SIZE_VARIABLES: [&str; N_SIZES] = [
     "diesel_kw",
     "battery_kwh",
     "supercapacitor_kwh",
@@ -36,7 +36,11 @@ pub const SIZE_VARIABLES: [&str; 8] = [
     "hydrogen_tank_kg",
     "overhead_line_kw",
     "stationary_charging_kw",
+    "third_rail_kw",
 ];
+
+/// How many size variables there are.
+pub const N_SIZES: usize = 9;
 
 /// Names of the constraint values, in order (g ≤ 0 satisfied).
 pub const CONSTRAINTS: [&str; 8] =
@@ -168,7 +172,7 @@ pub type StorageStart = [Option<f64>; 3];
 #[derive(Debug, Clone, PartialEq)]
 pub struct Design {
     pub architecture: usize,
-    pub sizes: [Option<f64>; 8],
+    pub sizes: [Option<f64>; N_SIZES],
 }
 
 impl Design {
@@ -413,6 +417,23 @@ impl DesignSpace {
         } else {
             None
         };
+        // Collector shoes on a DC conductor rail (750 V in Berlin, 1200 V in Hamburg): no
+        // transformer, the line feeds the traction converters' DC link.
+        let third_rail = if has("third_rail") {
+            let kw = d.size("third_rail_kw");
+            add_component(&mut bill, c, "third_rail_equipment", "kw", kw)?;
+            source_kw = source_kw.max(kw);
+            Some(ExternalFile {
+                enabled: true,
+                max_power_kw: kw,
+                efficiency: v("third_rail_equipment", "efficiency")?,
+                receptive: true,
+                mass_kg: 0.0,
+                volume_m3: 0.0,
+            })
+        } else {
+            None
+        };
         let charging_kw = d.size("stationary_charging_kw");
         // The chargers are infrastructure, but the architecture needs them: their share counts.
         bill.capital.capital_eur +=
@@ -496,7 +517,7 @@ impl DesignSpace {
                 diesel,
                 fuel_cell,
                 overhead_line,
-                third_rail: None,
+                third_rail,
                 stationary_charging,
                 battery,
                 supercapacitor,
@@ -884,7 +905,7 @@ impl TrackProblem<'_> {
     /// The design a point of this problem's variable space stands for.
     pub fn decode(&self, x: &[f64]) -> Design {
         let spec = &self.space.catalog.architectures[self.architecture];
-        let mut sizes = [None; 8];
+        let mut sizes = [None; N_SIZES];
         for (v, value) in spec.variables.iter().zip(x) {
             if let Some(i) = SIZE_VARIABLES.iter().position(|n| *n == v.name) {
                 sizes[i] = Some(value.clamp(v.low, v.high));
@@ -946,7 +967,7 @@ mod tests {
 
     fn design(space: &DesignSpace, arch: &str, sizes: &[(&str, f64)]) -> Design {
         let architecture = space.catalog.architectures.iter().position(|a| a.id == arch).unwrap();
-        let mut d = Design { architecture, sizes: [None; 8] };
+        let mut d = Design { architecture, sizes: [None; N_SIZES] };
         for (name, v) in sizes {
             d.sizes[SIZE_VARIABLES.iter().position(|s| s == name).unwrap()] = Some(*v);
         }
@@ -1102,5 +1123,32 @@ mod tests {
             None,
         );
         assert!(fc.constraints[4] > 0.0, "hydrogen tank: {:?}", fc.constraints);
+    }
+
+    /// The third rail, exercised through the design framework: on the validation line with a
+    /// conductor rail instead of its wires the third-rail EMU is feasible and draws nothing
+    /// but the rail's electricity; on the line as it is (no rail) it cannot start, and an
+    /// overhead-line EMU cannot use the rail.
+    #[test]
+    fn a_third_rail_emu_is_feasible_on_a_conductor_rail_and_only_there() {
+        let mut s = space();
+        let on_rail = |s: &DesignSpace| s.evaluate(&design(s, "third_rail_emu", &[("third_rail_kw", 1500.0)]), None);
+        let r = on_rail(&s);
+        assert!(r.metrics.is_none() && r.constraints[0] >= 1.99, "no rail, no start: {}", show(&r));
+        for sec in &mut s.track.sections {
+            for sub in &mut sec.subsections {
+                sub.supply_type = ddm::track::SupplyType::ThirdRail;
+                sub.power_supply_kw = None;
+            }
+        }
+        let r = on_rail(&s);
+        assert!(feasible(&r), "{}", show(&r));
+        assert_eq!((get(&r, "diesel_l"), get(&r, "hydrogen_kg")), (0.0, 0.0));
+        assert!(get(&r, "electricity_kwh") > 100.0, "{}", show(&r));
+        let emu = s.evaluate(&design(&s, "emu", &[("overhead_line_kw", 2000.0)]), None);
+        assert!(emu.metrics.is_none(), "a pantograph cannot use the rail: {}", show(&emu));
+        let spec = s.catalog.architectures.iter().find(|a| a.id == "third_rail_emu").unwrap();
+        let a = spec.attributes();
+        assert!(a.zero_emission && a.needs_wire && !a.plug_in, "{a:?}");
     }
 }
