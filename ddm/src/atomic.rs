@@ -1,22 +1,125 @@
 //! Atomic file output: never a half-written file under the final name.
+//!
+//! A temporary file is named for its writer (process id and a counter), so that two writers
+//! never share one. [`write_via`] keeps it in a separate folder that readers of the results
+//! never scan (a dataset reader given `designs/` must not see a file a killed run left), and
+//! [`clean_stale`] removes what writers that are no longer running left there.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Write `bytes` to a temporary file in the same folder, flush it, then rename it to `path`.
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A temporary file of another machine (a pod on shared storage, whose process ids this one
+/// cannot see) counts as left behind once it is this old.
+pub const FOREIGN_STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
+
+/// This machine's name, as the kernel states it (a pod's own), else `HOSTNAME`, else "host".
+fn host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|h| h.trim().replace(['~', '/'], "_"))
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "host".into())
+}
+
+/// A temporary name unique to this writer: `<host>~<pid>~<n>~<name>.tmp`.
+fn temporary(dir: &Path, path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    dir.join(format!("{}~{}~{n}~{name}.tmp", host(), std::process::id()))
+}
+
+/// Write `bytes` to a hidden temporary file in the same folder, flush it, then rename it to
+/// `path`.
 pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let tmp = temporary(dir, path);
+    let hidden = dir.join(format!(".{}", tmp.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()));
+    commit(&hidden, path, bytes)
+}
+
+/// Write `bytes` to a temporary file in `tmp_dir` (on the same file system as `path`), flush
+/// it, then rename it to `path`.
+pub fn write_via(path: &Path, tmp_dir: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::create_dir_all(tmp_dir)?;
+    commit(&temporary(tmp_dir, path), path, bytes)
+}
+
+fn commit(tmp: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
+        let mut f = std::fs::File::create(tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(tmp, path)
     })();
     if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+        let _ = std::fs::remove_file(tmp);
     }
     result
+}
+
+/// Remove the temporary files in `tmp_dir` that killed writers left: this machine's whose
+/// process is no longer running, and other machines' older than [`FOREIGN_STALE_AFTER`].
+/// Returns how many. Where running processes cannot be told (no `/proc`), only other
+/// machines' old files are removed.
+pub fn clean_stale(tmp_dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(tmp_dir) else { return 0 };
+    let (me, procfs) = (host(), Path::new("/proc/self").exists());
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let parts: Vec<&str> = name.splitn(4, '~').collect();
+        let [writer_host, pid, _, rest] = parts[..] else { continue };
+        let Ok(pid) = pid.parse::<u32>() else { continue };
+        if !rest.ends_with(".tmp") {
+            continue;
+        }
+        let stale = if writer_host == me {
+            procfs && pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists()
+        } else {
+            e.metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age > FOREIGN_STALE_AFTER)
+        };
+        if stale && std::fs::remove_file(e.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dead_writers_leftover_is_removed_a_live_ones_kept() {
+        let dir = std::env::temp_dir().join(format!("torpa-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let me = host();
+        // No process has pid 4194305 (above Linux's pid_max of 2^22).
+        let dead = dir.join(format!("{me}~4194305~0~part-0.parquet.tmp"));
+        let live = dir.join(format!("{me}~{}~99~part-0.parquet.tmp", std::process::id()));
+        // Another pod's file, fresh: its writer may be running.
+        let foreign = dir.join("another-pod~12~0~part-0.parquet.tmp");
+        for f in [&dead, &live, &foreign] {
+            std::fs::write(f, b"half").unwrap();
+        }
+        assert_eq!(clean_stale(&dir), 1);
+        assert!(!dead.exists() && live.exists() && foreign.exists());
+        let out = dir.join("t/part-0.parquet");
+        write_via(&out, &dir.join("tmp"), b"whole").unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"whole");
+        assert_eq!(std::fs::read_dir(dir.join("tmp")).unwrap().count(), 0, "nothing left behind");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }

@@ -182,6 +182,7 @@ fn fingerprint(parts: &[&[u8]]) -> String {
 
 pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
     let inputs = args.settings.inputs()?;
+    clean_leftovers(&args.out);
     let (name, bytes) = match &args.track {
         Some(p) => (p.display().to_string(), std::fs::read(p).with_context(|| format!("reading {}", p.display()))?),
         None => (crate::DEFAULT_TRACK_NAME.to_string(), crate::DEFAULT_TRACK.as_bytes().to_vec()),
@@ -200,6 +201,7 @@ pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
 
 pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     let inputs = args.settings.inputs()?;
+    clean_leftovers(&args.out);
     let region = args
         .tracks
         .file_name()
@@ -478,7 +480,6 @@ fn optimize_track(
             Column::new("evaluations".into(), [evaluations as u64]),
             Column::new("repeats".into(), [repeats as u64]),
             Column::new("pareto_designs".into(), [front.len() as u64]),
-            Column::new("wall_time_s".into(), [seconds]),
         ],
     )
     .map_err(|e| anyhow::anyhow!("runs table: {e}"))?;
@@ -693,13 +694,27 @@ fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) 
 /// Write one partition of a hive-partitioned table. The hive keys (`region`, `track`) live in
 /// the path, not in the file: a reader derives them from the path, and pyarrow refuses a
 /// column that is also a key when their types differ.
+/// Where a results folder's tables are written before they are renamed into place: beside
+/// the tables, where no reader of `designs/`, `pareto/`, … looks.
+pub const TMP_DIR: &str = ".torpa-tmp";
+
+/// `path` is `<out>/<table>/region=R/track=T/part-0.parquet`.
 fn write_table(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
     for key in ["region", "track"] {
         let _ = df.drop_in_place(key);
     }
     let table = path.iter().rev().nth(3).map(|t| t.to_string_lossy().into_owned()).unwrap_or_default();
     let bytes = crate::output::parquet::encode(&mut df, &table).with_context(|| format!("{}", path.display()))?;
-    ddm::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
+    let out = path.ancestors().nth(4).unwrap_or(Path::new("."));
+    ddm::atomic::write_via(path, &out.join(TMP_DIR), &bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Remove what killed runs left in `out`'s temporary folder (their writers are gone).
+fn clean_leftovers(out: &Path) {
+    let n = ddm::atomic::clean_stale(&out.join(TMP_DIR));
+    if n > 0 {
+        tracing::info!(out = %out.display(), files = n, "removed temporary files a killed run left");
+    }
 }
 
 fn write_error(out: &Path, region: &str, track: &str, file: &Path, message: &str) -> anyhow::Result<()> {

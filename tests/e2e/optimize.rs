@@ -148,13 +148,14 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
         }
     }
     assert!(out.join("plots/region=allgaeu/immenstadt-oberstdorf.svg").exists());
-    // Same seed, same inputs: the same designs, bit for bit.
+    // Same seed, same inputs: the same tables, bit for bit — runs/ too (no clock in a result
+    // table: how long a track took is in the log).
     let again = dir.join("again");
     let mut args2 =
         vec!["optimize", "--track", track.to_str().unwrap(), "--out", again.to_str().unwrap(), "--region", "allgaeu"];
     args2.extend(SMALL);
     assert!(torpa(&args2).status.success());
-    for table in ["designs", "pareto", "best"] {
+    for table in ["designs", "pareto", "best", "runs"] {
         assert!(
             std::fs::read(part(&out, table, "allgaeu", "immenstadt-oberstdorf")).unwrap()
                 == std::fs::read(part(&again, table, "allgaeu", "immenstadt-oberstdorf")).unwrap(),
@@ -335,4 +336,40 @@ fn logs_follow_the_operators_settings() {
     // A bad invocation is exit 1, --help exit 0.
     assert_eq!(run(&[], &["--no-such-flag"]).0, Some(1));
     assert_eq!(torpa(&["--help"]).status.code(), Some(0));
+}
+
+/// A run killed while writing leaves its temporary file where no reader of the tables looks
+/// (`<out>/.torpa-tmp/`, not beside `part-0.parquet`), and the next run removes it (issue 14).
+#[test]
+fn temporary_files_stay_out_of_the_tables_and_a_killed_runs_are_removed() {
+    let dir = out_dir("tmp-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let track = &small_tracks(&dir)[2];
+    let out = dir.join("out");
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
+    let tmp = out.join(".torpa-tmp");
+    std::fs::create_dir_all(&tmp).unwrap();
+    // What a killed writer (no process has pid 4194305) left.
+    let leftover = tmp.join(format!("{host}~4194305~3~part-0.parquet.tmp"));
+    std::fs::write(&leftover, b"PAR1 half a table").unwrap();
+    let mut args = vec!["optimize", "--track", track.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(SMALL);
+    let o = torpa(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    if std::path::Path::new("/proc/self").exists() {
+        assert!(!leftover.exists(), "the killed run's temporary file is removed");
+    }
+    // Under the tables there is nothing but the tables.
+    let mut stack = vec![out.join("designs"), out.join("runs"), out.join("pareto"), out.join("best")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                assert_eq!(p.file_name().unwrap(), "part-0.parquet", "{} beside the tables", p.display());
+            }
+        }
+    }
+    std::fs::remove_dir_all(dir).unwrap();
 }
