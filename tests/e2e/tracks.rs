@@ -313,6 +313,27 @@ fn broken_sources_fail_naming_the_source_and_the_stage() {
         &["stage osm", "no railway=rail ways", "no-rail.osm.pbf"],
     );
 
+    // An OSM XML extract (read since issue 13) with rail but no line on it: the message says
+    // why nothing was built instead of ending on an empty reason.
+    let d = dir.join("noroutes");
+    let m = d.join("mirror/osm");
+    std::fs::create_dir_all(&m).unwrap();
+    std::fs::copy(root().join("tests/fixtures/synthetic/rail-no-routes.osm"), m.join("rail-no-routes.osm")).unwrap();
+    std::fs::create_dir_all(d.join("mirror/dem")).unwrap();
+    std::os::unix::fs::symlink(data.join("dem/N49E008.hgt"), d.join("mirror/dem/N49E008.hgt")).unwrap();
+    let region = d.join("noroutes.toml");
+    std::fs::write(
+        &region,
+        "name = \"noroutes\"\nbbox = [7.99, 48.99, 8.01, 49.03]\n[osm]\nsource = { name = \"osm/rail-no-routes.osm\" }\n\
+         [dem]\nsources = [{ name = \"dem/N49E008.hgt\" }]\n[gtfs]\nsources = []\n",
+    )
+    .unwrap();
+    fails_with(
+        &tracks(&region, &d.join("mirror"), &d.join("out")),
+        &d.join("out"),
+        &["no track could be built (0 line plans", "no line to build", "route=train", "bbox"],
+    );
+
     // A mirror without the source.
     let d = dir.join("empty");
     std::fs::create_dir_all(d.join("mirror")).unwrap();

@@ -1,5 +1,7 @@
-//! The OSM stage of track generation: rail ways, stations and train routes from a PBF
-//! extract, decoded in parallel (osmpbf `par_map_reduce`), into a [`RailNetwork`].
+//! The OSM stage of track generation: rail ways, stations and train routes from an OSM
+//! extract into a [`RailNetwork`]: PBF decoded in parallel (osmpbf `par_map_reduce`), or OSM
+//! XML (`.osm`, `.osm.gz`, `.osm.bz2`) streamed with quick-xml; the format is told by the
+//! file's first bytes.
 //!
 //! Two passes: the first keeps the rail ways (by `railway=*` kind, with usage and service
 //! filters), the stops (stations, halts, stop positions) and the `route=train` relations; the
@@ -90,7 +92,7 @@ pub struct TrainRoute {
 }
 
 /// What the OSM stage hands to routing.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct RailNetwork {
     pub ways: Vec<RailWay>,
     pub stops: Vec<Stop>,
@@ -195,77 +197,191 @@ fn tag_map<'a>(tags: impl Iterator<Item = (&'a str, &'a str)>) -> BTreeMap<Strin
     tags.map(|(k, v)| (k.to_string(), v.to_string())).collect()
 }
 
-/// Read `path` into a rail network.
+/// What an OSM file is, told by its first bytes (not its name).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OsmFormat {
+    Pbf,
+    Xml,
+    XmlGzip,
+    XmlBzip2,
+}
+
+/// The format of `path`, or an error naming the file, what its first bytes look like and
+/// what was expected (an empty file, a folder, an HTML page from a failed download, …).
+pub fn detect_format(path: &Path) -> anyhow::Result<OsmFormat> {
+    use std::io::Read;
+    if path.is_dir() {
+        anyhow::bail!(
+            "osm: {} is a folder: expected an OSM file (.osm.pbf, .osm, .osm.gz or .osm.bz2)",
+            path.display()
+        );
+    }
+    let mut head = Vec::with_capacity(64);
+    std::fs::File::open(path)
+        .with_context(|| format!("osm: opening {}", path.display()))?
+        .take(64)
+        .read_to_end(&mut head)
+        .with_context(|| format!("osm: reading {}", path.display()))?;
+    if head.is_empty() {
+        anyhow::bail!(
+            "osm: {} is empty (0 bytes): expected an OSM extract; a failed or interrupted download leaves such a file — fetch it again",
+            path.display()
+        );
+    }
+    let text = String::from_utf8_lossy(&head);
+    let trimmed = text.trim_start_matches('\u{feff}').trim_start();
+    if head.starts_with(&[0x1f, 0x8b]) {
+        return Ok(OsmFormat::XmlGzip);
+    }
+    if head.starts_with(b"BZh") {
+        return Ok(OsmFormat::XmlBzip2);
+    }
+    if trimmed.starts_with("<?xml") || trimmed.starts_with("<osm") {
+        return Ok(OsmFormat::Xml);
+    }
+    // A PBF file begins with a 4-byte header length and the header type "OSMHeader".
+    if head.len() > 13 && head[4..head.len().min(32)].windows(9).any(|w| w == b"OSMHeader") {
+        return Ok(OsmFormat::Pbf);
+    }
+    let shown: String = trimmed.chars().take(40).map(|c| if c.is_control() { '·' } else { c }).collect();
+    anyhow::bail!(
+        "osm: {}: not an OSM file: it begins with {shown:?}; expected PBF (.osm.pbf), OSM XML (.osm), or OSM XML compressed \
+         with gzip (.osm.gz) or bzip2 (.osm.bz2)",
+        path.display()
+    )
+}
+
+/// What the first pass keeps of an element; shared by the PBF and the XML readers.
+struct Keep<'a> {
+    filter: &'a OsmFilter,
+    kinds: HashSet<&'a str>,
+}
+
+impl Keep<'_> {
+    fn node(&self, out: &mut Pass1, id: i64, lat: f64, lon: f64, tags: BTreeMap<String, String>) {
+        if let Some(kind) = stop_kind(&tags) {
+            out.stops.push(Stop {
+                id,
+                name: tags.get("name").cloned(),
+                kind,
+                lat_deg: lat,
+                lon_deg: lon,
+                uic_ref: tags.get("uic_ref").cloned(),
+                ds100: tags.get("railway:ref").cloned(),
+            });
+        }
+    }
+
+    fn way(&self, out: &mut Pass1, id: i64, refs: Vec<i64>, tags: &BTreeMap<String, String>) {
+        if let Some(kind) = tags.get("railway").filter(|k| self.kinds.contains(k.as_str())) {
+            out.rail_ways_seen += 1;
+            let service_ok = !tags.get("service").is_some_and(|s| self.filter.excluded_service.contains(s));
+            let usage_ok = !tags.get("usage").is_some_and(|u| self.filter.excluded_usage.contains(u));
+            if service_ok && usage_ok {
+                out.ways.push(way_from(id, kind, refs, tags));
+            }
+        }
+    }
+
+    /// `members`: (is a node, is a way, id, role).
+    fn relation(
+        &self,
+        out: &mut Pass1,
+        id: i64,
+        members: &[(bool, bool, i64, String)],
+        tags: &BTreeMap<String, String>,
+    ) {
+        if tags.get("type").map(String::as_str) != Some("route")
+            || tags.get("route").map(String::as_str) != Some("train")
+        {
+            return;
+        }
+        let mut route = TrainRoute {
+            id,
+            name: tags.get("name").cloned(),
+            reference: tags.get("ref").cloned(),
+            ..Default::default()
+        };
+        for (is_node, is_way, member, role) in members {
+            if *is_node && role.starts_with("stop") {
+                route.stops.push(*member);
+            } else if *is_way && (role.is_empty() || role == "forward" || role == "backward") {
+                route.ways.push(*member);
+            }
+        }
+        out.routes.push(route);
+    }
+}
+
+/// Read `path` into a rail network: a PBF extract (decoded in parallel), or OSM XML, plain or
+/// compressed with gzip or bzip2 (streamed), told apart by the file's first bytes.
 pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwork> {
+    let keep = Keep { filter, kinds: filter.kinds.iter().map(String::as_str).collect() };
+    let format = detect_format(path)?;
+    let (pass1, nodes) = match format {
+        OsmFormat::Pbf => read_pbf(path, &keep)?,
+        _ => read_xml(path, format, &keep)?,
+    };
+    let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
+    let missing_nodes = wanted.iter().filter(|n| !nodes.contains_key(n)).count();
+    let mut net = RailNetwork {
+        ways: pass1.ways,
+        stops: pass1.stops,
+        routes: pass1.routes,
+        nodes,
+        rail_ways_seen: pass1.rail_ways_seen,
+        missing_nodes,
+    };
+    // Deterministic order whatever the decoding threads did.
+    net.ways.sort_by_key(|w| w.id);
+    net.stops.sort_by_key(|s| s.id);
+    net.routes.sort_by_key(|r| r.id);
+    if net.ways.is_empty() {
+        anyhow::bail!(
+            "osm: {} has no railway={} ways: the region has no rail, or the extract is filtered",
+            path.display(),
+            filter.kinds.join("/")
+        );
+    }
+    Ok(net)
+}
+
+fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<(Pass1, HashMap<i64, (f64, f64)>)> {
     let open = || ElementReader::from_path(path).with_context(|| format!("osm: opening {}", path.display()));
-    let kinds: HashSet<&str> = filter.kinds.iter().map(String::as_str).collect();
+    let kinds = &keep.kinds;
     let pass1 = open()?
         .par_map_reduce(
             |element| {
                 let mut out = Pass1 { elements: 1, ..Default::default() };
-                let mut stop = |id: i64, lat: f64, lon: f64, tags: BTreeMap<String, String>| {
-                    if let Some(kind) = stop_kind(&tags) {
-                        out.stops.push(Stop {
-                            id,
-                            name: tags.get("name").cloned(),
-                            kind,
-                            lat_deg: lat,
-                            lon_deg: lon,
-                            uic_ref: tags.get("uic_ref").cloned(),
-                            ds100: tags.get("railway:ref").cloned(),
-                        });
-                    }
-                };
                 // Tags are copied into a map only for the elements that can matter: most nodes
                 // carry no `railway` / `public_transport` key, most ways are not railways.
                 let stop_key = |k: &str| k == "railway" || k == "public_transport";
                 match element {
                     Element::Node(n) if n.tags().any(|(k, _)| stop_key(k)) => {
-                        stop(n.id(), n.lat(), n.lon(), tag_map(n.tags()))
+                        keep.node(&mut out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
                     }
                     Element::DenseNode(n) if n.tags().any(|(k, _)| stop_key(k)) => {
-                        stop(n.id(), n.lat(), n.lon(), tag_map(n.tags()))
+                        keep.node(&mut out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
                     }
-                    Element::Node(_) | Element::DenseNode(_) => {}
                     Element::Way(w) if w.tags().any(|(k, v)| k == "railway" && kinds.contains(v)) => {
-                        let tags = tag_map(w.tags());
-                        if let Some(kind) = tags.get("railway").filter(|k| kinds.contains(k.as_str())) {
-                            out.rail_ways_seen += 1;
-                            let service_ok = !tags.get("service").is_some_and(|s| filter.excluded_service.contains(s));
-                            let usage_ok = !tags.get("usage").is_some_and(|u| filter.excluded_usage.contains(u));
-                            if service_ok && usage_ok {
-                                out.ways.push(way_from(w.id(), kind, w.refs().collect(), &tags));
-                            }
-                        }
+                        keep.way(&mut out, w.id(), w.refs().collect(), &tag_map(w.tags()))
                     }
-                    Element::Way(_) => {}
                     Element::Relation(r) if r.tags().any(|(k, v)| k == "route" && v == "train") => {
-                        let tags = tag_map(r.tags());
-                        if tags.get("type").map(String::as_str) == Some("route")
-                            && tags.get("route").map(String::as_str) == Some("train")
-                        {
-                            let mut route = TrainRoute {
-                                id: r.id(),
-                                name: tags.get("name").cloned(),
-                                reference: tags.get("ref").cloned(),
-                                ..Default::default()
-                            };
-                            for m in r.members() {
-                                let role = m.role().unwrap_or("");
-                                match m.member_type {
-                                    RelMemberType::Node if role.starts_with("stop") => route.stops.push(m.member_id),
-                                    RelMemberType::Way
-                                        if role.is_empty() || role == "forward" || role == "backward" =>
-                                    {
-                                        route.ways.push(m.member_id)
-                                    }
-                                    _ => {}
-                                }
-                            }
-                            out.routes.push(route);
-                        }
+                        let members: Vec<(bool, bool, i64, String)> = r
+                            .members()
+                            .map(|m| {
+                                let role = m.role().unwrap_or("").to_string();
+                                (
+                                    m.member_type == RelMemberType::Node,
+                                    m.member_type == RelMemberType::Way,
+                                    m.member_id,
+                                    role,
+                                )
+                            })
+                            .collect();
+                        keep.relation(&mut out, r.id(), &members, &tag_map(r.tags()))
                     }
-                    Element::Relation(_) => {}
+                    _ => {}
                 }
                 out
             },
@@ -294,27 +410,186 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
         .with_context(|| format!("osm: decoding nodes of {}", path.display()))?;
     let mut nodes = HashMap::with_capacity(found.len());
     nodes.extend(found);
-    // Deterministic order whatever the decoding threads did.
-    let missing_nodes = wanted.iter().filter(|n| !nodes.contains_key(n)).count();
-    let mut net = RailNetwork {
-        ways: pass1.ways,
-        stops: pass1.stops,
-        routes: pass1.routes,
-        nodes,
-        rail_ways_seen: pass1.rail_ways_seen,
-        missing_nodes,
+    Ok((pass1, nodes))
+}
+
+/// The decompressed text of an OSM XML file.
+fn xml_source(path: &Path, format: OsmFormat) -> anyhow::Result<Box<dyn std::io::BufRead>> {
+    let file = std::fs::File::open(path).with_context(|| format!("osm: opening {}", path.display()))?;
+    let raw = std::io::BufReader::with_capacity(1 << 16, file);
+    Ok(match format {
+        OsmFormat::XmlGzip => {
+            Box::new(std::io::BufReader::with_capacity(1 << 16, flate2::bufread::MultiGzDecoder::new(raw)))
+        }
+        OsmFormat::XmlBzip2 => {
+            Box::new(std::io::BufReader::with_capacity(1 << 16, bzip2::bufread::MultiBzDecoder::new(raw)))
+        }
+        _ => Box::new(raw),
+    })
+}
+
+/// OSM XML, streamed twice: the first pass keeps what `keep` keeps, the second the
+/// coordinates of the nodes the kept ways use.
+fn read_xml(path: &Path, format: OsmFormat, keep: &Keep) -> anyhow::Result<(Pass1, HashMap<i64, (f64, f64)>)> {
+    let mut pass1 = Pass1::default();
+    scan_xml(path, format, |e| match e {
+        XmlElement::Node { id, lat, lon, tags } => {
+            if tags.keys().any(|k| k == "railway" || k == "public_transport") {
+                keep.node(&mut pass1, id, lat, lon, tags)
+            }
+        }
+        XmlElement::Way { id, refs, tags } => keep.way(&mut pass1, id, refs, &tags),
+        XmlElement::Relation { id, members, tags } => keep.relation(&mut pass1, id, &members, &tags),
+    })?;
+    let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
+    let mut nodes = HashMap::with_capacity(wanted.len());
+    scan_xml(path, format, |e| {
+        if let XmlElement::Node { id, lat, lon, .. } = e
+            && wanted.contains(&id)
+        {
+            nodes.insert(id, (lat, lon));
+        }
+    })?;
+    Ok((pass1, nodes))
+}
+
+enum XmlElement {
+    Node {
+        id: i64,
+        lat: f64,
+        lon: f64,
+        tags: BTreeMap<String, String>,
+    },
+    Way {
+        id: i64,
+        refs: Vec<i64>,
+        tags: BTreeMap<String, String>,
+    },
+    /// Members: (is a node, is a way, id, role).
+    Relation {
+        id: i64,
+        members: Vec<(bool, bool, i64, String)>,
+        tags: BTreeMap<String, String>,
+    },
+}
+
+/// Stream the nodes, ways and relations of an OSM XML file to `each`. Errors name the file,
+/// the byte position and what was expected.
+fn scan_xml(path: &Path, format: OsmFormat, mut each: impl FnMut(XmlElement)) -> anyhow::Result<()> {
+    use quick_xml::events::{BytesStart, Event};
+    let mut reader = quick_xml::Reader::from_reader(xml_source(path, format)?);
+    let mut buf = Vec::new();
+    let mut current: Option<XmlElement> = None;
+    let at = |r: &quick_xml::Reader<Box<dyn std::io::BufRead>>| r.buffer_position();
+    let attrs = |e: &BytesStart, pos: u64| -> anyhow::Result<BTreeMap<String, String>> {
+        let mut m = BTreeMap::new();
+        for a in e.attributes() {
+            let a = a.with_context(|| format!("osm: {} at byte {pos}: a malformed attribute", path.display()))?;
+            let key = a.key.as_ref().to_string();
+            let value = a
+                .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                .with_context(|| format!("osm: {} at byte {pos}: attribute {key}", path.display()))?
+                .into_owned();
+            m.insert(key, value);
+        }
+        Ok(m)
     };
-    net.ways.sort_by_key(|w| w.id);
-    net.stops.sort_by_key(|s| s.id);
-    net.routes.sort_by_key(|r| r.id);
-    if net.ways.is_empty() {
-        anyhow::bail!(
-            "osm: {} has no railway={} ways: the region has no rail, or the extract is filtered",
-            path.display(),
-            filter.kinds.join("/")
-        );
+    let number = |m: &BTreeMap<String, String>, key: &str, element: &str, pos: u64| -> anyhow::Result<f64> {
+        let v = m.get(key).with_context(|| {
+            format!("osm: {} at byte {pos}: <{element}> without {key}: expected OSM XML (0.6)", path.display())
+        })?;
+        v.parse::<f64>().ok().filter(|x| x.is_finite()).with_context(|| {
+            format!("osm: {} at byte {pos}: <{element} {key}=\"{v}\">: expected a number", path.display())
+        })
+    };
+    let id_of = |m: &BTreeMap<String, String>, key: &str, element: &str, pos: u64| -> anyhow::Result<i64> {
+        let v =
+            m.get(key).with_context(|| format!("osm: {} at byte {pos}: <{element}> without {key}", path.display()))?;
+        v.parse::<i64>().with_context(|| {
+            format!("osm: {} at byte {pos}: <{element} {key}=\"{v}\">: expected an integer id", path.display())
+        })
+    };
+    loop {
+        let pos = at(&reader);
+        let event = reader
+            .read_event_into(&mut buf)
+            .with_context(|| format!("osm: {} at byte {pos}: not well-formed XML", path.display()))?;
+        match event {
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                let empty = matches!(event, Event::Empty(_));
+                let name = e.name();
+                match name.as_ref() {
+                    "node" => {
+                        let m = attrs(e, pos)?;
+                        let node = XmlElement::Node {
+                            id: id_of(&m, "id", "node", pos)?,
+                            lat: number(&m, "lat", "node", pos)?,
+                            lon: number(&m, "lon", "node", pos)?,
+                            tags: BTreeMap::new(),
+                        };
+                        if empty { each(node) } else { current = Some(node) }
+                    }
+                    "way" => {
+                        let m = attrs(e, pos)?;
+                        let way = XmlElement::Way {
+                            id: id_of(&m, "id", "way", pos)?,
+                            refs: Vec::new(),
+                            tags: BTreeMap::new(),
+                        };
+                        if empty { each(way) } else { current = Some(way) }
+                    }
+                    "relation" => {
+                        let m = attrs(e, pos)?;
+                        let rel = XmlElement::Relation {
+                            id: id_of(&m, "id", "relation", pos)?,
+                            members: Vec::new(),
+                            tags: BTreeMap::new(),
+                        };
+                        if empty { each(rel) } else { current = Some(rel) }
+                    }
+                    "tag" => {
+                        let m = attrs(e, pos)?;
+                        if let (Some(k), Some(v)) = (m.get("k"), m.get("v")) {
+                            match &mut current {
+                                Some(
+                                    XmlElement::Node { tags, .. }
+                                    | XmlElement::Way { tags, .. }
+                                    | XmlElement::Relation { tags, .. },
+                                ) => {
+                                    tags.insert(k.clone(), v.clone());
+                                }
+                                None => {}
+                            }
+                        }
+                    }
+                    "nd" => {
+                        if let Some(XmlElement::Way { refs, .. }) = &mut current {
+                            let m = attrs(e, pos)?;
+                            refs.push(id_of(&m, "ref", "nd", pos)?);
+                        }
+                    }
+                    "member" => {
+                        if let Some(XmlElement::Relation { members, .. }) = &mut current {
+                            let m = attrs(e, pos)?;
+                            let kind = m.get("type").map(String::as_str).unwrap_or("");
+                            let role = m.get("role").cloned().unwrap_or_default();
+                            members.push((kind == "node", kind == "way", id_of(&m, "ref", "member", pos)?, role));
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            Event::End(ref e) if matches!(e.name().as_ref(), "node" | "way" | "relation") => {
+                if let Some(done) = current.take() {
+                    each(done);
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+        buf.clear();
     }
-    Ok(net)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -420,6 +695,121 @@ mod tests {
         let e = read_network(&cut, &OsmFilter::default()).unwrap_err();
         let msg = format!("{e:#}");
         assert!(msg.contains("osm: decoding") && msg.contains("cut.osm.pbf"), "{msg}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// The real extract, written out as OSM XML from its PBF (every node, way and relation
+    /// with its tags and members, as OSM's XML 0.6 has them), read to the very same network
+    /// as the PBF: plain, gzip and bzip2 (issue 13, item 1).
+    #[test]
+    fn an_osm_xml_extract_reads_as_its_pbf_plain_gzip_and_bzip2() {
+        use std::fmt::Write as _;
+        use std::io::Write as _;
+        let Some(pbf) = sample("osm/herrenberg-minimal.osm.pbf") else { return };
+        let esc = |v: &str| v.replace('&', "&amp;").replace('<', "&lt;").replace('"', "&quot;").replace('>', "&gt;");
+        let tags = |out: &mut String, t: &mut dyn Iterator<Item = (&str, &str)>| {
+            for (k, v) in t {
+                let _ = writeln!(out, "    <tag k=\"{}\" v=\"{}\"/>", esc(k), esc(v));
+            }
+        };
+        let (mut nodes, mut ways, mut relations) = (String::new(), String::new(), String::new());
+        ElementReader::from_path(&pbf)
+            .unwrap()
+            .for_each(|e| match e {
+                Element::Node(n) => {
+                    let _ = writeln!(nodes, "  <node id=\"{}\" lat=\"{}\" lon=\"{}\">", n.id(), n.lat(), n.lon());
+                    tags(&mut nodes, &mut n.tags());
+                    nodes.push_str("  </node>\n");
+                }
+                Element::DenseNode(n) => {
+                    let _ = writeln!(nodes, "  <node id=\"{}\" lat=\"{}\" lon=\"{}\">", n.id(), n.lat(), n.lon());
+                    tags(&mut nodes, &mut n.tags());
+                    nodes.push_str("  </node>\n");
+                }
+                Element::Way(w) => {
+                    let _ = writeln!(ways, "  <way id=\"{}\">", w.id());
+                    for r in w.refs() {
+                        let _ = writeln!(ways, "    <nd ref=\"{r}\"/>");
+                    }
+                    tags(&mut ways, &mut w.tags());
+                    ways.push_str("  </way>\n");
+                }
+                Element::Relation(r) => {
+                    let _ = writeln!(relations, "  <relation id=\"{}\">", r.id());
+                    for m in r.members() {
+                        let kind = match m.member_type {
+                            RelMemberType::Node => "node",
+                            RelMemberType::Way => "way",
+                            RelMemberType::Relation => "relation",
+                        };
+                        let role = esc(m.role().unwrap_or(""));
+                        let _ = writeln!(
+                            relations,
+                            "    <member type=\"{kind}\" ref=\"{}\" role=\"{role}\"/>",
+                            m.member_id
+                        );
+                    }
+                    tags(&mut relations, &mut r.tags());
+                    relations.push_str("  </relation>\n");
+                }
+            })
+            .unwrap();
+        let xml = format!(
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<osm version=\"0.6\" generator=\"torpa test\">\n{nodes}{ways}{relations}</osm>\n"
+        );
+        let dir = std::env::temp_dir().join(format!("torpa-osm-xml-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let plain = dir.join("herrenberg.osm");
+        std::fs::write(&plain, &xml).unwrap();
+        let gz = dir.join("herrenberg.osm.gz");
+        let mut enc = flate2::write::GzEncoder::new(std::fs::File::create(&gz).unwrap(), flate2::Compression::fast());
+        enc.write_all(xml.as_bytes()).unwrap();
+        enc.finish().unwrap();
+        let bz = dir.join("herrenberg.osm.bz2");
+        let mut enc = bzip2::write::BzEncoder::new(std::fs::File::create(&bz).unwrap(), bzip2::Compression::fast());
+        enc.write_all(xml.as_bytes()).unwrap();
+        enc.finish().unwrap();
+        let filter = OsmFilter::default();
+        let from_pbf = read_network(&pbf, &filter).unwrap();
+        assert!(from_pbf.ways.len() > 30 && !from_pbf.routes.is_empty() && !from_pbf.stops.is_empty());
+        for (path, format) in [(&plain, OsmFormat::Xml), (&gz, OsmFormat::XmlGzip), (&bz, OsmFormat::XmlBzip2)] {
+            assert_eq!(detect_format(path).unwrap(), format, "{}", path.display());
+            let from_xml = read_network(path, &filter).unwrap();
+            assert!(from_xml == from_pbf, "{}: the network differs from the PBF's", path.display());
+        }
+        assert_eq!(detect_format(&pbf).unwrap(), OsmFormat::Pbf);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// What is not an OSM file says what it is and what was expected (issue 13, items 1, 6).
+    #[test]
+    fn a_file_that_is_no_osm_extract_is_named_with_what_it_looks_like() {
+        let dir = std::env::temp_dir().join(format!("torpa-osm-format-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cases = [
+            ("empty.osm.pbf", &b""[..], &["is empty (0 bytes)", "download"][..]),
+            (
+                "page.osm.pbf",
+                b"<!DOCTYPE html><html><body>404</body></html>",
+                &["not an OSM file", "<!DOCTYPE html>", "expected PBF"],
+            ),
+            ("zip.osm.pbf", b"PK\x03\x04rest of a zip", &["not an OSM file", "PK"]),
+        ];
+        for (name, bytes, fragments) in cases {
+            let p = dir.join(name);
+            std::fs::write(&p, bytes).unwrap();
+            let e = format!("{:#}", read_network(&p, &OsmFilter::default()).unwrap_err());
+            for f in fragments {
+                assert!(e.contains(f) && e.contains(name), "{name}: {e}");
+            }
+        }
+        let e = format!("{:#}", read_network(&dir, &OsmFilter::default()).unwrap_err());
+        assert!(e.contains("is a folder"), "{e}");
+        // Not well-formed XML: the byte where it breaks.
+        let p = dir.join("broken.osm");
+        std::fs::write(&p, "<?xml version=\"1.0\"?>\n<osm><node id=\"1\" lat=\"49\" lon=\"8\"></way></osm>").unwrap();
+        let e = format!("{:#}", read_network(&p, &OsmFilter::default()).unwrap_err());
+        assert!(e.contains("broken.osm") && e.contains("at byte") && e.contains("well-formed"), "{e}");
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

@@ -271,13 +271,23 @@ pub fn build_region(
     }
     report.stations = stations.into_values().collect();
     if report.tracks.is_empty() {
+        let reason = if !report.failed.is_empty() {
+            report.failed.join("; ")
+        } else if !report.skipped.is_empty() {
+            report.skipped.join("; ")
+        } else {
+            // Nothing failed and nothing was skipped: there was nothing to build.
+            "no line to build: no route=train relation of the OSM extract and no rail pattern of a GTFS feed \
+             calls at two stations inside the region's bbox — check the bbox, that the extract holds the route \
+             relations (not only the ways), and the feeds' route types (2, 100–117)"
+                .to_string()
+        };
         bail!(
-            "region {}: no track could be built ({} line plans from {} train routes and {} GTFS feeds): {}",
+            "region {}: no track could be built ({} line plans from {} train routes and {} GTFS feeds): {reason}",
             region.name,
             plans.len(),
             net.routes.len(),
             feeds.len(),
-            if report.failed.is_empty() { report.skipped.join("; ") } else { report.failed.join("; ") }
         );
     }
     super::report::write_all(&report, &paths, out)?;
