@@ -8,6 +8,7 @@
 //! is crowded out by another's; the track's front is the non-dominated union of theirs, and
 //! `best/` holds each architecture's lowest-LCC feasible design.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -215,7 +216,9 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .collect();
     files.sort();
     let (shard, shards) = shard_of(args.shard.as_deref(), args.shards)?;
-    let mine = shard_files(&files, shard, shards);
+    let surveyed = survey(&files);
+    refuse_duplicate_ids(&files, &surveyed)?;
+    let mine = shard_files(&files, &surveyed, shard, shards);
     tracing::info!(region = %region, tracks = mine.len(), shard, shards, "batch");
     let started = Instant::now();
     let bar = indicatif::ProgressBar::new(mine.len() as u64);
@@ -266,8 +269,15 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .collect();
     bar.finish_and_clear();
     let (mut done, mut skipped, mut failed) = (0, 0, 0);
+    let ids: BTreeMap<&Path, &str> =
+        files.iter().zip(&surveyed).filter_map(|(p, s)| s.id.as_deref().map(|id| (p.as_path(), id))).collect();
     for (p, r) in results {
-        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        // An error row is keyed by the track's id where the file reads (so that fixing the
+        // track removes it), else by the file's stem.
+        let stem = ids
+            .get(p.as_path())
+            .map(|id| id.to_string())
+            .unwrap_or_else(|| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
         match r {
             Ok(o) if o.skipped => skipped += 1,
             Ok(_) => done += 1,
@@ -314,19 +324,49 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
 /// A track's estimated optimisation cost: its length × (stops + 1), from the file; a file
 /// that does not read costs its size in bytes (it will fail fast, but must land in a shard
 /// to get its error row).
-fn estimated_cost(path: &Path) -> f64 {
-    match ddm::read_track(path) {
-        Ok(t) => t.length_m() * (t.sections.len() as f64 + 1.0),
-        Err(_) => std::fs::metadata(path).map(|m| m.len() as f64).unwrap_or(0.0),
+/// What the batch knows of a track file before optimising it: its id (`None` when it does not
+/// read: that track fails later, recorded in `errors/`) and its estimated cost.
+struct Surveyed {
+    id: Option<String>,
+    cost: f64,
+}
+
+/// Each file read once, in parallel: id and estimated cost (length × stops; the file size
+/// for a file that does not read).
+fn survey(files: &[PathBuf]) -> Vec<Surveyed> {
+    files
+        .par_iter()
+        .map(|path| match ddm::read_track(path) {
+            Ok(t) => Surveyed { cost: t.length_m() * (t.sections.len() as f64 + 1.0), id: Some(t.id) },
+            Err(_) => Surveyed { id: None, cost: std::fs::metadata(path).map(|m| m.len() as f64).unwrap_or(0.0) },
+        })
+        .collect()
+}
+
+/// Two files with one track id would write the same results folders: refused before any work,
+/// naming both files.
+fn refuse_duplicate_ids(files: &[PathBuf], surveyed: &[Surveyed]) -> anyhow::Result<()> {
+    let mut seen: BTreeMap<&str, &Path> = BTreeMap::new();
+    for (path, s) in files.iter().zip(surveyed) {
+        if let Some(id) = &s.id
+            && let Some(first) = seen.insert(id, path)
+        {
+            bail!(
+                "track id {id:?} is in two files, {} and {}: each track needs its own id (it names the results' folders)",
+                first.display(),
+                path.display()
+            );
+        }
     }
+    Ok(())
 }
 
 /// The files of shard `shard` of `shards`, in file order (see [`assign_shards`]).
-fn shard_files(files: &[PathBuf], shard: usize, shards: usize) -> Vec<PathBuf> {
+fn shard_files(files: &[PathBuf], surveyed: &[Surveyed], shard: usize, shards: usize) -> Vec<PathBuf> {
     if shards <= 1 {
         return files.to_vec();
     }
-    let costs: Vec<f64> = files.iter().map(|p| estimated_cost(p)).collect();
+    let costs: Vec<f64> = surveyed.iter().map(|s| s.cost).collect();
     let to = assign_shards(&costs, shards);
     files.iter().zip(to).filter(|(_, s)| *s == shard).map(|(p, _)| p.clone()).collect()
 }
@@ -484,8 +524,15 @@ fn optimize_track(
     )
     .map_err(|e| anyhow::anyhow!("runs table: {e}"))?;
     write_table(&runs_path, runs)?;
-    // A track that succeeds has no error row any more.
+    // A track that succeeds has no error row any more (keyed by its id, or by its file's
+    // stem when it did not read before).
     let _ = std::fs::remove_file(partition(out, "errors", region, &track_id));
+    if let Some(stem) = Path::new(name).file_stem().map(|s| s.to_string_lossy().into_owned())
+        && stem != track_id
+        && ddm::track::is_path_safe_id(&stem)
+    {
+        let _ = std::fs::remove_file(partition(out, "errors", region, &stem));
+    }
     Ok(Outcome { track_id, designs: designs.len(), pareto: front.len(), seconds, skipped: false })
 }
 

@@ -373,3 +373,48 @@ fn temporary_files_stay_out_of_the_tables_and_a_killed_runs_are_removed() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Track ids name the results' folders (issue 14): an id that is not path-safe is a data
+/// error of that track (nothing written outside `--out`), two files with one id are refused
+/// before any work naming both, and an error row goes once its track is fixed.
+#[test]
+fn track_ids_are_path_safe_unique_and_their_error_rows_go_when_fixed() {
+    let dir = out_dir("ids");
+    let tracks = dir.join("tracks");
+    std::fs::create_dir_all(&tracks).unwrap();
+    let good = small_tracks(&tracks)[0].clone();
+    let text = std::fs::read_to_string(&good).unwrap();
+    let out = dir.join("a/b/out");
+    let batch = |out: &Path| {
+        let mut args = vec!["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(SMALL);
+        torpa(&args)
+    };
+    for f in small_tracks(&tracks).iter().skip(1) {
+        std::fs::remove_file(f).unwrap();
+    }
+    // An id that climbs out of the results folder.
+    let escaping = tracks.join("escaping.xml");
+    std::fs::write(&escaping, text.replacen("id=\"ulm-senden\"", "id=\"../../../../escaped\"", 1)).unwrap();
+    let o = batch(&out);
+    assert_eq!(o.status.code(), Some(3), "a data error of one track: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(!dir.join("escaped").exists() && !dir.join("a/escaped").exists(), "nothing outside --out");
+    let errors = out.join("errors/region=tracks/track=escaping/part-0.parquet");
+    let e = read(&errors);
+    let msg = e.column("error").unwrap().str().unwrap().get(0).unwrap().to_string();
+    assert!(msg.contains("path-safe") && msg.contains("../../../../escaped"), "{msg}");
+    // Fixed: the error row keyed by the file's stem goes.
+    std::fs::write(&escaping, text.replacen("id=\"ulm-senden\"", "id=\"ulm-senden-2\"", 1)).unwrap();
+    let o = batch(&out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!errors.exists(), "the fixed track's error row is gone");
+    // Two files with one id: refused up front, naming both, nothing written.
+    std::fs::write(tracks.join("twin.xml"), &text).unwrap();
+    let fresh = dir.join("fresh");
+    let o = batch(&fresh);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("\"ulm-senden\"") && err.contains("twin.xml") && err.contains("ulm-senden.xml"), "{err}");
+    assert!(!fresh.join("designs").exists(), "refused before any work");
+    std::fs::remove_dir_all(dir).unwrap();
+}

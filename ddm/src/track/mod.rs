@@ -158,3 +158,13 @@ pub struct TrackError {
     pub element: String,
     pub message: String,
 }
+
+/// A track id that is safe as one path component (results go to `…/track=<id>/`): ASCII
+/// letters, digits, '.', '_' and '-', beginning with a letter or digit, 1–128 characters — so
+/// never empty, never "." or "..", never a separator.
+pub fn is_path_safe_id(id: &str) -> bool {
+    let mut chars = id.chars();
+    id.len() <= 128
+        && chars.next().is_some_and(|c| c.is_ascii_alphanumeric())
+        && chars.all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+}

@@ -293,6 +293,16 @@ impl Validator<'_> {
         {
             return Err(self.err(&track_at, format!("attribute format_version = {v:?}: expected {FORMAT_VERSION:?}")));
         }
+        if !super::is_path_safe_id(&raw.id) {
+            return Err(self.err(
+                &track_at,
+                format!(
+                    "attribute id = {:?}: expected a path-safe id (it names the results' folders): letters, digits, \
+                     '.', '_' and '-', beginning with a letter or digit, at most 128 characters",
+                    raw.id
+                ),
+            ));
+        }
         let mut stations = Vec::with_capacity(raw.stations.stations.len());
         for (i, s) in raw.stations.stations.into_iter().enumerate() {
             let at = At {

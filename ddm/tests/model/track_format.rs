@@ -165,3 +165,15 @@ fn malformed_xml_is_rejected_with_its_line() {
     assert!(e.to_string().contains("not well-formed"), "{e}");
     assert_eq!(e.line, 9);
 }
+
+#[test]
+fn a_track_id_that_is_not_path_safe_is_rejected() {
+    for bad in ["../../escaped", "a/b", "", ".", "..", "-x", "tab\tid", "ümlaut"] {
+        let text = doc(&section(GOOD_SUB)).replace("<track id=\"t\"", &format!("<track id=\"{bad}\""));
+        rejects(&text, 2, &["attribute id", "path-safe"]);
+    }
+    for good in ["osm-183612", "gtfs-de_DB-1_2-3", "ulm-oberstdorf", "A.b_c-9"] {
+        let text = doc(&section(GOOD_SUB)).replace("<track id=\"t\"", &format!("<track id=\"{good}\""));
+        assert!(read_track_str(&text, "good.xml").is_ok(), "{good}");
+    }
+}

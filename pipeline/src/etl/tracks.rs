@@ -114,6 +114,12 @@ const DEFAULT_DWELL_S: f64 = 30.0;
 /// Margin on the minimum running time where no timetable is known [E: a typical running-time
 /// supplement of German regional timetables is 3–7 %, plus rounding].
 const TIME_MARGIN: f64 = 0.07;
+
+/// The track time of a section without timetable: its minimum running time + 7 %, rounded up
+/// to the second (not to 10 s, which made the margin 7–13 %: 160 s became 180 s).
+fn track_time_from_minimum(min_running_s: f64) -> f64 {
+    (min_running_s * (1.0 + TIME_MARGIN)).ceil()
+}
 /// Tunnel portals lie in cuttings whose slopes the DEM reads instead of the rails: elevation
 /// within this distance of a portal is interpolated like the tunnel itself, m (estimate).
 const PORTAL_MARGIN_M: f64 = 250.0;
@@ -498,7 +504,7 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
             pair.min_time_s = Some(rs.running_time_s);
             match s.track_time_s {
                 Some(sched) => ratio = Some(ratio.unwrap_or(0.0).max(rs.running_time_s / sched.max(1.0))),
-                None => s.track_time_s = Some((rs.running_time_s * (1.0 + TIME_MARGIN) / 10.0).ceil() * 10.0),
+                None => s.track_time_s = Some(track_time_from_minimum(rs.running_time_s)),
             }
         }
     }
@@ -620,6 +626,16 @@ mod tests {
 
     use super::super::osm::{RailWay, Stop};
     use super::*;
+
+    #[test]
+    fn a_track_time_is_the_minimum_plus_seven_percent_rounded_up_to_the_second() {
+        assert_eq!(track_time_from_minimum(160.0), 172.0, "160 s × 1.07 = 171.2 s");
+        for k in 1..4000 {
+            let min = 30.0 + k as f64 * 0.7;
+            let t = track_time_from_minimum(min);
+            assert!(t.fract() == 0.0 && t >= 1.07 * min && t < 1.07 * min + 1.0, "{min} s → {t} s");
+        }
+    }
 
     /// Double track west–east, 9 m apart, with a crossover near each end. The middle stop's
     /// point lies nearer the other track than the one the line runs on.
