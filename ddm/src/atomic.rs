@@ -97,6 +97,65 @@ pub fn clean_stale(tmp_dir: &Path) -> usize {
     removed
 }
 
+/// Who holds a lock: the writer's machine and process, and since when.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Holder {
+    pub host: String,
+    pub pid: u32,
+    pub since: Option<std::time::SystemTime>,
+}
+
+/// A lock file, removed when dropped.
+#[derive(Debug)]
+pub struct Lock {
+    path: PathBuf,
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Take the lock file `path` (created exclusively, holding `<host>~<pid>`), or say who holds
+/// it. A lock its holder left behind — this machine's whose process is gone, another
+/// machine's older than [`FOREIGN_STALE_AFTER`] — is taken over.
+pub fn lock(path: &Path) -> std::io::Result<Result<Lock, Holder>> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let me = format!("{}~{}", host(), std::process::id());
+    for _ in 0..3 {
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(path) {
+            Ok(mut f) => {
+                f.write_all(me.as_bytes())?;
+                return Ok(Ok(Lock { path: path.to_path_buf() }));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let text = std::fs::read_to_string(path).unwrap_or_default();
+                let (h, pid) = text.split_once('~').unwrap_or(("", ""));
+                let holder = Holder {
+                    host: h.to_string(),
+                    pid: pid.trim().parse().unwrap_or(0),
+                    since: std::fs::metadata(path).and_then(|m| m.modified()).ok(),
+                };
+                let age = holder.since.and_then(|t| t.elapsed().ok());
+                let left_behind = if holder.host == host() {
+                    Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{}", holder.pid)).exists()
+                } else {
+                    age.is_some_and(|a| a > FOREIGN_STALE_AFTER)
+                };
+                if !left_behind {
+                    return Ok(Err(holder));
+                }
+                let _ = std::fs::remove_file(path);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Err(std::io::Error::other(format!("{}: could not take the lock", path.display())))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,6 +179,23 @@ mod tests {
         write_via(&out, &dir.join("tmp"), b"whole").unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"whole");
         assert_eq!(std::fs::read_dir(dir.join("tmp")).unwrap().count(), 0, "nothing left behind");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_lock_is_held_once_and_a_dead_holders_is_taken_over() {
+        let dir = std::env::temp_dir().join(format!("torpa-lock-{}", std::process::id()));
+        let path = dir.join("t.lock");
+        let held = lock(&path).unwrap().expect("free");
+        let holder = lock(&path).unwrap().expect_err("held by this process");
+        assert_eq!((holder.host, holder.pid), (host(), std::process::id()));
+        drop(held);
+        assert!(!path.exists(), "released when dropped");
+        std::fs::write(&path, format!("{}~4194305", host())).unwrap();
+        let taken = lock(&path).unwrap().expect("a dead holder's lock is taken over");
+        drop(taken);
+        std::fs::write(&path, "another-pod~12").unwrap();
+        assert!(lock(&path).unwrap().is_err(), "another machine's fresh lock holds");
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

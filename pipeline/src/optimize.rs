@@ -268,7 +268,7 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .map(|(p, slot)| (p.clone(), slot.into_inner().expect("a track's slot").expect("every track ran")))
         .collect();
     bar.finish_and_clear();
-    let (mut done, mut skipped, mut failed) = (0, 0, 0);
+    let (mut done, mut skipped, mut failed, mut busy) = (0, 0, 0, 0);
     let ids: BTreeMap<&Path, &str> =
         files.iter().zip(&surveyed).filter_map(|(p, s)| s.id.as_deref().map(|id| (p.as_path(), id))).collect();
     for (p, r) in results {
@@ -281,6 +281,8 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         match r {
             Ok(o) if o.skipped => skipped += 1,
             Ok(_) => done += 1,
+            // The other run writes this track's tables and error row: none from this run.
+            Err(e) if e.downcast_ref::<Busy>().is_some() => busy += 1,
             Err(e) => {
                 failed += 1;
                 write_error(&args.out, &region, &stem, &p, &format!("{e:#}"))?;
@@ -294,6 +296,7 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         optimised = done,
         skipped,
         failed,
+        busy,
         seconds = format!("{:.1}", started.elapsed().as_secs_f64()),
         "batch done"
     );
@@ -309,12 +312,20 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
             other => other?,
         }
     }
-    if failed > 0 {
+    if failed + busy > 0 {
+        let recorded = match (failed, busy) {
+            (_, 0) => format!("see {}", args.out.join("errors").display()),
+            (0, b) => format!("{b} left to another run writing into {} (see the log)", args.out.display()),
+            (_, b) => format!(
+                "see {}; {b} left to another run writing into the same folder (see the log)",
+                args.out.join("errors").display()
+            ),
+        };
         return Err(crate::exit::PartialFailure {
-            failed,
-            total: done + skipped + failed,
+            failed: failed + busy,
+            total: done + skipped + failed + busy,
             what: "tracks",
-            recorded: format!("see {}", args.out.join("errors").display()),
+            recorded,
         }
         .into());
     }
@@ -430,6 +441,38 @@ fn shard_of(arg: Option<&str>, shards: Option<usize>) -> anyhow::Result<(usize, 
     Ok((0, 1))
 }
 
+/// Where a results folder's per-track locks are.
+pub const LOCK_DIR: &str = ".torpa-locks";
+
+/// A track another run is writing into the same results folder: this run leaves it alone.
+#[derive(Debug)]
+pub struct Busy {
+    track: String,
+    holder: ddm::atomic::Holder,
+    out: PathBuf,
+}
+
+impl std::fmt::Display for Busy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let since = self
+            .holder
+            .since
+            .and_then(|t| t.elapsed().ok())
+            .map_or(String::new(), |a| format!(" for {:.0} s", a.as_secs_f64()));
+        write!(
+            f,
+            "track {}: another torpa run (host {}, pid {}) is writing its results in {}{since}; this run leaves the \
+             track alone — run again when that one has ended, or write into another --out",
+            self.track,
+            self.holder.host,
+            self.holder.pid,
+            self.out.display()
+        )
+    }
+}
+
+impl std::error::Error for Busy {}
+
 struct Outcome {
     track_id: String,
     designs: usize,
@@ -464,6 +507,13 @@ fn optimize_track(
         env!("CARGO_PKG_VERSION").as_bytes(),
         crate::output::parquet::SCHEMA_VERSION.as_bytes(),
     ]);
+    // One writer per track and results folder: two runs into one folder never mix a track's
+    // tables (shards of one run write disjoint tracks and never meet here).
+    let lock_path = out.join(LOCK_DIR).join(format!("region={region}~track={}.lock", track.id));
+    let _lock = match ddm::atomic::lock(&lock_path).with_context(|| format!("locking {}", lock_path.display()))? {
+        Ok(lock) => lock,
+        Err(holder) => return Err(Busy { track: track.id.clone(), holder, out: out.to_path_buf() }.into()),
+    };
     let runs_path = partition(out, "runs", region, &track.id);
     if resume && previous_hash(&runs_path).as_deref() == Some(hash.as_str()) {
         return Ok(Outcome { track_id: track.id.clone(), designs: 0, pareto: 0, seconds: 0.0, skipped: true });

@@ -418,3 +418,41 @@ fn track_ids_are_path_safe_unique_and_their_error_rows_go_when_fixed() {
     assert!(!fresh.join("designs").exists(), "refused before any work");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Two runs into one results folder never mix a track's tables (issue 14): a track another
+/// live run holds is left alone, saying so (exit 3, no error row); a lock a killed run left is
+/// taken over; no lock stays behind.
+#[test]
+fn a_track_another_run_is_writing_is_left_alone_and_a_dead_runs_lock_taken_over() {
+    let dir = out_dir("locks");
+    let tracks = dir.join("tracks");
+    std::fs::create_dir_all(&tracks).unwrap();
+    small_tracks(&tracks);
+    let out = dir.join("out");
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
+    let lock = out.join(".torpa-locks/region=tracks~track=ulm-senden.lock");
+    std::fs::create_dir_all(lock.parent().unwrap()).unwrap();
+    // Held by a live process: this test.
+    std::fs::write(&lock, format!("{host}~{}", std::process::id())).unwrap();
+    let batch = || {
+        let mut args = vec!["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(SMALL);
+        torpa(&args)
+    };
+    let o = batch();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("another torpa run") && err.contains("ulm-senden"), "{err}");
+    assert!(!part(&out, "designs", "tracks", "ulm-senden").exists(), "left alone");
+    assert!(!out.join("errors/region=tracks/track=ulm-senden").exists(), "no error row for the other run's track");
+    assert!(part(&out, "designs", "tracks", "senden-illertissen").exists(), "the others are done");
+    // Left by a killed run (no process has pid 4194305): taken over.
+    if std::path::Path::new("/proc/self").exists() {
+        std::fs::write(&lock, format!("{host}~4194305")).unwrap();
+        let o = batch();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(part(&out, "designs", "tracks", "ulm-senden").exists());
+        assert!(!lock.exists(), "released");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
