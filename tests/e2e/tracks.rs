@@ -334,6 +334,22 @@ fn broken_sources_fail_naming_the_source_and_the_stage() {
         &["no track could be built (0 line plans", "no line to build", "route=train", "bbox"],
     );
 
+    // The region's area 250 km away from the extract: OSM relations are clipped to the area
+    // as GTFS patterns are, so nothing is built, and the message says why (issue 13, item 2).
+    let d = dir.join("faraway");
+    std::fs::create_dir_all(&d).unwrap();
+    let region = d.join("lauf-faraway.toml");
+    let text = std::fs::read_to_string(&lauf)
+        .unwrap()
+        .replace("bbox = [11.247, 49.499, 11.308, 49.530]", "bbox = [7.847, 49.499, 7.908, 49.530]");
+    assert!(text.contains("7.847"));
+    std::fs::write(&region, text).unwrap();
+    fails_with(
+        &tracks(&region, &data, &d.join("out")),
+        &d.join("out"),
+        &["no track could be built", "inside the region's area"],
+    );
+
     // A mirror without the source.
     let d = dir.join("empty");
     std::fs::create_dir_all(d.join("mirror")).unwrap();

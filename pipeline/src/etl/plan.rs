@@ -307,9 +307,15 @@ fn plan_pattern(
     })
 }
 
-/// A plan from an OSM train route: its stop members in order, one per station.
-pub fn from_osm(route: &TrainRoute, stops_by_id: &HashMap<i64, &Stop>, m: &Matcher) -> Option<LinePlan> {
-    // `None`: a member outside the extract.
+/// A plan from an OSM train route: its stop members in order, one per station, clipped like a
+/// GTFS pattern to the longest run inside the extract and the region's area.
+pub fn from_osm(
+    route: &TrainRoute,
+    stops_by_id: &HashMap<i64, &Stop>,
+    region: &Region,
+    m: &Matcher,
+) -> Option<LinePlan> {
+    // `None`: a member outside the extract or the region's area.
     let (mut calls, mut clipped, mut unmatched) = (Vec::<Option<PlannedStop>>::new(), Vec::new(), Vec::new());
     for id in &route.stops {
         let Some(&stop) = stops_by_id.get(id) else {
@@ -317,6 +323,14 @@ pub fn from_osm(route: &TrainRoute, stops_by_id: &HashMap<i64, &Stop>, m: &Match
             calls.push(None);
             continue;
         };
+        if !region.contains(stop.lat_deg, stop.lon_deg) {
+            clipped.push(format!(
+                "{} (outside the region's area)",
+                stop.name.clone().unwrap_or_else(|| format!("OSM node {id}"))
+            ));
+            calls.push(None);
+            continue;
+        }
         if let Some(Some(last)) = calls.last()
             && haversine_m((last.lat_deg, last.lon_deg), (stop.lat_deg, stop.lon_deg)) < SAME_STATION_M
         {
@@ -392,10 +406,10 @@ pub fn plan_region(
     }
     let stops_by_id: HashMap<i64, &Stop> = net.stops.iter().map(|s| (s.id, s)).collect();
     for route in &net.routes {
-        match from_osm(route, &stops_by_id, m) {
+        match from_osm(route, &stops_by_id, region, m) {
             Some(p) => add(p, &mut plans, &mut skipped),
             None => skipped.push(format!(
-                "osm-{} ({}): fewer than two stops on the extract's track",
+                "osm-{} ({}): fewer than two stops in a row on the extract's track inside the region's area",
                 route.id,
                 route.name.clone().unwrap_or_default()
             )),
