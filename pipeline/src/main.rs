@@ -179,6 +179,9 @@ fn run_tracks(
     for s in &report.failed {
         tracing::warn!("failed: {s}");
     }
+    for s in &report.warnings {
+        tracing::warn!("{s}");
+    }
     // Skipped plans (duplicates, lines beyond the extract) can be thousands: in report.md.
     for s in &report.skipped {
         tracing::debug!("skipped: {s}");

@@ -247,8 +247,9 @@ fn fails_with(o: &std::process::Output, out: &Path, expect: &[&str]) {
         assert!(err.contains(e), "stderr lacks {e:?}: {err}");
     }
     assert!(!err.contains("panicked"), "{err}");
-    // Nothing half-written.
+    // Nothing half-written, and no empty folder left behind (issue 13, item 7).
     assert!(xml_files(out).is_empty() && !out.join("report.json").exists());
+    assert!(!out.exists(), "{} left behind", out.display());
 }
 
 #[test]

@@ -257,12 +257,15 @@ pub fn build_region(
             "elevation: running median 200 m, at most 40 ‰ (EBO §7 branch-line limit), moving average 400 m".into(),
         ],
     };
+    // Made here, and removed again when no track is built: a failed run leaves no empty folder.
+    let created = !out.exists();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut paths = Vec::new();
     let mut stations: BTreeMap<String, PlannedStop> = BTreeMap::new();
     for (plan, result) in plans.iter().zip(built) {
         match result {
             Ok((track, mut tr, legs)) => {
+                report.warnings.extend(track_warnings(&track, tr.speed_from_osm_share, tr.default_speed_kmh));
                 let file = out.join(format!("{}.xml", track.id));
                 ddm::track::write_track(&track, &file).with_context(|| format!("writing {}", file.display()))?;
                 tr.file = format!("{}.xml", track.id); // relative to the output folder
@@ -277,6 +280,9 @@ pub fn build_region(
     }
     report.stations = stations.into_values().collect();
     if report.tracks.is_empty() {
+        if created {
+            let _ = std::fs::remove_dir(out);
+        }
         let reason = if !report.failed.is_empty() {
             report.failed.join("; ")
         } else if !report.skipped.is_empty() {
@@ -299,6 +305,40 @@ pub fn build_region(
     super::report::write_all(&report, &paths, out)?;
     remove_stale_tracks(out, &report)?;
     Ok(report)
+}
+
+/// What the report must raise about a built track, not only show in a column: a gradient at
+/// the smoothed profile's cap over more than 100 m (the DEM read a cutting, a bridge or a
+/// tunnel the OSM tags miss, or the line really is that steep), and speed limits that are all
+/// the default (OSM has none on the line).
+fn track_warnings(track: &Track, speed_from_osm_share: f64, default_speed_kmh: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    let cap = super::dem::ProfileRules::default().max_grade_permille.unwrap_or(f64::INFINITY);
+    for (i, section) in track.sections.iter().enumerate() {
+        let at_cap: f64 = section
+            .subsections
+            .iter()
+            .filter(|s| (s.altitude_difference_m / s.length_m * 1e3).abs() >= cap - 0.05)
+            .map(|s| s.length_m)
+            .sum();
+        if at_cap > 100.0 {
+            out.push(format!(
+                "track {}: section {i} ({} → {}) has {at_cap:.0} m at the {cap:.0} ‰ cap of the smoothed profile: \
+                 check the elevation there (a cutting, bridge or tunnel the OSM tags miss?)",
+                track.id,
+                track.station(&section.from).map_or(section.from.as_str(), |s| s.name.as_str()),
+                track.station(&section.to).map_or(section.to.as_str(), |s| s.name.as_str()),
+            ));
+        }
+    }
+    if speed_from_osm_share <= 0.0 {
+        out.push(format!(
+            "track {}: no speed limit from OSM on the whole line: every limit is the default {} km/h (estimate), so \
+             its running times and energy are rough",
+            track.id, default_speed_kmh
+        ));
+    }
+    out
 }
 
 /// Tracks of an earlier run into the same folder that this run did not build would disagree
@@ -626,6 +666,35 @@ mod tests {
 
     use super::super::osm::{RailWay, Stop};
     use super::*;
+
+    #[test]
+    fn a_gradient_at_the_cap_and_default_speed_limits_are_raised() {
+        let sub = |len: f64, dh: f64| ddm::track::Subsection {
+            length_m: len,
+            altitude_difference_m: dh,
+            inclination_permille: dh / len * 1e3,
+            max_speed_kmh: 80.0,
+            ..Default::default()
+        };
+        let track = |subs: Vec<ddm::track::Subsection>| Track {
+            id: "t".into(),
+            sections: vec![ddm::track::Section {
+                from: "A".into(),
+                to: "B".into(),
+                subsections: subs,
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        // 150 m at 40 ‰ (rising 6 m): raised; 90 m at the cap: not; 150 m at 39 ‰: not.
+        let w = track_warnings(&track(vec![sub(1000.0, 0.0), sub(150.0, 6.0)]), 0.8, 80.0);
+        assert!(w.len() == 1 && w[0].contains("150 m at the 40 ‰ cap"), "{w:?}");
+        assert!(track_warnings(&track(vec![sub(1000.0, 0.0), sub(90.0, -3.6)]), 0.8, 80.0).is_empty());
+        assert!(track_warnings(&track(vec![sub(150.0, 5.85)]), 0.8, 80.0).is_empty());
+        // No OSM speed limit anywhere.
+        let w = track_warnings(&track(vec![sub(1000.0, 0.0)]), 0.0, 80.0);
+        assert!(w.len() == 1 && w[0].contains("default 80 km/h"), "{w:?}");
+    }
 
     #[test]
     fn a_track_time_is_the_minimum_plus_seven_percent_rounded_up_to_the_second() {
