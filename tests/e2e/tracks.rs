@@ -387,12 +387,13 @@ fn crop_west(tile: &Path, east_lon: f64, to: &Path) {
     b.write((0, 0), (cols, h), &mut buf).unwrap();
 }
 
+/// Elevation only west of 8.70° E (issue 13, item 3): a DEM gap clips a line to its longest
+/// run of covered stop pairs, as an OSM gap does, instead of failing the whole line; a line
+/// with no covered pair fails alone, and the others are built.
 #[test]
-fn a_line_that_fails_does_not_lose_the_others() {
+fn a_dem_gap_clips_the_line_to_its_covered_stop_pairs() {
     let Some(data) = sample_data() else { return };
     let dir = out_dir("tracks-partial");
-    // Elevation only west of 8.70° E: the lines around Heidelberg Hbf are built, those along
-    // the Neckar valley eastwards fail at stage dem.
     let mirror = dir.join("mirror");
     std::fs::create_dir_all(mirror.join("dem")).unwrap();
     crop_west(&data.join("dem/N49E008.hgt"), 8.70, &mirror.join("dem/west.tif"));
@@ -404,20 +405,45 @@ fn a_line_that_fails_does_not_lose_the_others() {
     region_with_dem("heidelberg", "sources = [{ name = \"dem/west.tif\" }]", &region);
     let out = dir.join("out");
     let o = tracks(&region, &mirror, &out);
-    // Exit 3: some lines failed for reasons of their data, the others are built.
-    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("lines failed"), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{err}");
     let report = json(&out.join("report.json"));
-    let failed = report["failed"].as_array().unwrap();
     let built = report["tracks"].as_array().unwrap();
-    assert!(!failed.is_empty() && !built.is_empty(), "{} failed, {} built", failed.len(), built.len());
-    for f in failed {
+    // What the whole DEM builds, for comparison.
+    let full_out = dir.join("full");
+    let full = tracks(&root().join("config/regions/heidelberg.toml"), &data, &full_out);
+    assert!(full.status.success(), "{}", String::from_utf8_lossy(&full.stderr));
+    let full_report = json(&full_out.join("report.json"));
+    let full_len = |id: &str| {
+        full_report["tracks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["track"] == id)
+            .map(|t| t["length_m"].as_f64().unwrap())
+    };
+    let mut shortened = 0;
+    for t in built {
+        let id = t["track"].as_str().unwrap();
+        let track = ddm::read_track(&out.join(t["file"].as_str().unwrap())).unwrap();
+        // Every station the clipped track keeps lies on the covered raster (a station's point
+        // may sit a platform's length beyond the last covered sample).
+        for st in &track.stations {
+            assert!(st.lon_deg.unwrap() < 8.70 + 0.005, "{id}: {} at {:?}° E", st.name, st.lon_deg);
+        }
+        let (len, was) = (t["length_m"].as_f64().unwrap(), full_len(id).expect("built with the whole DEM too"));
+        if len < was - 1.0 {
+            shortened += 1;
+            assert!(!t["clipped_stops"].as_array().unwrap().is_empty(), "{id}: shortened but no clipped stop named");
+        }
+    }
+    assert!(shortened >= 1, "some line crossing 8.70° E is clipped, not lost: {err}");
+    // A line without a covered pair fails alone, saying so.
+    for f in report["failed"].as_array().unwrap() {
         let f = f.as_str().unwrap();
-        assert!(f.contains("stage dem") && f.contains("do not cover") && f.contains("west.tif"), "{f}");
+        assert!(f.contains("stage dem") && f.contains("west.tif"), "{f}");
     }
     assert_eq!(xml_files(&out).len(), built.len());
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(md.contains(&format!("## Failed lines ({})", failed.len())));
     std::fs::remove_dir_all(dir).unwrap();
 }
 

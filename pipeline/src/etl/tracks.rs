@@ -450,6 +450,35 @@ struct Tally {
     grade_max: f64,
 }
 
+impl Tally {
+    fn new() -> Tally {
+        Tally { grade_min: f64::INFINITY, grade_max: f64::NEG_INFINITY, ..Default::default() }
+    }
+
+    fn add(&mut self, o: &Tally) {
+        self.length += o.length;
+        self.electrified += o.electrified;
+        self.speed_from_osm += o.speed_from_osm;
+        self.supply_from_osm += o.supply_from_osm;
+        self.voids += o.voids;
+        self.grade_min = self.grade_min.min(o.grade_min);
+        self.grade_max = self.grade_max.max(o.grade_max);
+    }
+}
+
+/// A stop pair whose path the elevation rasters do not cover: the line is clipped around it,
+/// as around a pair OSM does not cover.
+#[derive(Debug)]
+struct DemGap(anyhow::Error);
+
+impl std::fmt::Display for DemGap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for DemGap {}
+
 fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
     let cands: Vec<Vec<Candidate>> = plan
         .stops
@@ -467,16 +496,41 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
     let Some((a, b)) = super::plan::longest_run(&routed, 1) else {
         bail!("stage route: no stop pair is routable over the track graph: {}", unroutable.join(", "));
     };
+    // Each routed pair's profile; a pair the elevation rasters do not cover clips the line to
+    // its longest run of covered pairs, as an OSM gap does (any other error fails the line).
+    let mut profiled: Vec<Option<(Vec<ddm::track::Subsection>, (f64, f64), Tally)>> = Vec::with_capacity(legs.len());
+    let mut dem_gaps = Vec::new();
+    for (i, leg) in legs.iter().enumerate() {
+        let Some(path) = leg.as_ref().filter(|_| i >= a && i < b) else {
+            profiled.push(None);
+            continue;
+        };
+        let mut tally = Tally::new();
+        match section_of(inp, path, &mut tally) {
+            Ok((subs, ends)) => profiled.push(Some((subs, ends, tally))),
+            Err(e) if e.downcast_ref::<DemGap>().is_some() => {
+                tracing::warn!(line = %plan.id, pair = %label(i), "no elevation: the line is clipped there: {e:#}");
+                dem_gaps.push(format!("{}: {e:#}", label(i)));
+                profiled.push(None);
+            }
+            Err(e) => return Err(e.context(label(i))),
+        }
+    }
+    let covered: Vec<bool> = profiled.iter().map(Option::is_some).collect();
+    let Some((a, b)) = super::plan::longest_run(&covered, 1) else {
+        bail!("stage dem: no stop pair of the line lies on the elevation rasters: {}", dem_gaps.join("; "));
+    };
     let mut clipped = plan.clipped.clone();
     clipped.extend((0..plan.stops.len()).filter(|&i| i < a || i > b).map(|i| plan.stops[i].name.clone()));
 
-    let mut t = Tally { grade_min: f64::INFINITY, grade_max: f64::NEG_INFINITY, ..Default::default() };
+    let mut t = Tally::new();
     let (mut sections, mut stations, mut pairs, mut geo) = (Vec::new(), Vec::<Station>::new(), Vec::new(), Vec::new());
     let mut previous: Option<&Route> = None;
     for (i, leg) in legs.iter().enumerate().take(b).skip(a) {
         let path = leg.as_ref().expect("routed run");
         let (from, to) = (&plan.stops[i], &plan.stops[i + 1]);
-        let (subs, profile_ends) = section_of(inp, path, &mut t).with_context(|| label(i))?;
+        let (subs, profile_ends, tally) = profiled[i].take().expect("a covered pair");
+        t.add(&tally);
         // Reversing in the start station: the path leaves along the track it arrived on.
         let reversal_in_station = previous.is_some_and(|p| {
             p.nodes.len() >= 2 && path.nodes.len() >= 2 && p.nodes[p.nodes.len() - 2] == path.nodes[1]
@@ -648,7 +702,7 @@ fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<
     let profile = inp
         .dem
         .profile(&coords, &ProfileRules::default(), |s| structures.iter().any(|&(x, y)| s >= x && s <= y))
-        .context("stage dem")?;
+        .map_err(|e| anyhow::Error::new(DemGap(e.context("stage dem"))))?;
     t.voids += profile.voids_filled;
     let subs = subsections(&points, &profile, &SectionRules::default());
     for s in &subs {
