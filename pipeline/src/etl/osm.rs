@@ -4,7 +4,7 @@
 //! file's first bytes.
 //!
 //! Two passes: the first keeps the rail ways (by `railway=*` kind, with usage and service
-//! filters), the stops (stations, halts, stop positions) and the `route=train` relations; the
+//! filters), the stops (stations, halts, stop positions) and the `route=train` and `route=light_rail` relations (by configuration); the
 //! second keeps the coordinates of the nodes those ways use. Tags are parsed into typed
 //! attributes: `maxspeed` with `:forward`/`:backward` and mph, `electrified` with every
 //! `voltage` / `frequency` value, tunnels and bridges, `railway:preferred_direction`.
@@ -18,8 +18,12 @@ use osmpbf::{Element, ElementReader, RelMemberType};
 /// What to keep.
 #[derive(Debug, Clone)]
 pub struct OsmFilter {
-    /// `railway=*` values taken as track (rail; light_rail, narrow_gauge by configuration).
+    /// `railway=*` values taken as track (rail and light_rail; narrow_gauge, tram by
+    /// configuration).
     pub kinds: Vec<String>,
+    /// `route=*` values of the relations read as lines (train and light_rail — S-Bahn and
+    /// Stadtbahn lines; tram by configuration).
+    pub routes: Vec<String>,
     /// `service=*` values left out (yards and spurs by default; crossovers and sidings stay,
     /// trains change tracks over them).
     pub excluded_service: Vec<String>,
@@ -30,7 +34,8 @@ pub struct OsmFilter {
 impl Default for OsmFilter {
     fn default() -> OsmFilter {
         OsmFilter {
-            kinds: vec!["rail".into()],
+            kinds: vec!["rail".into(), "light_rail".into()],
+            routes: vec!["train".into(), "light_rail".into()],
             excluded_service: ["yard", "spur"].map(String::from).to_vec(),
             excluded_usage: ["military", "tourism", "test"].map(String::from).to_vec(),
         }
@@ -292,7 +297,7 @@ impl Keep<'_> {
         tags: &BTreeMap<String, String>,
     ) {
         if tags.get("type").map(String::as_str) != Some("route")
-            || tags.get("route").map(String::as_str) != Some("train")
+            || !tags.get("route").is_some_and(|r| self.filter.routes.contains(r))
         {
             return;
         }
@@ -366,7 +371,9 @@ fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<(Pass1, HashMap<i64, (f6
                     Element::Way(w) if w.tags().any(|(k, v)| k == "railway" && kinds.contains(v)) => {
                         keep.way(&mut out, w.id(), w.refs().collect(), &tag_map(w.tags()))
                     }
-                    Element::Relation(r) if r.tags().any(|(k, v)| k == "route" && v == "train") => {
+                    Element::Relation(r)
+                        if r.tags().any(|(k, v)| k == "route" && keep.filter.routes.iter().any(|x| x == v)) =>
+                    {
                         let members: Vec<(bool, bool, i64, String)> = r
                             .members()
                             .map(|m| {
@@ -624,7 +631,13 @@ mod tests {
     /// The counts `../shared/data/README.md` gives for its extracts, found independently.
     #[test]
     fn the_sample_extracts_read_as_their_readme_describes() {
-        let every_rail = OsmFilter { excluded_service: vec![], excluded_usage: vec![], ..Default::default() };
+        // The README counts railway=rail ways and route=train relations.
+        let every_rail = OsmFilter {
+            kinds: vec!["rail".into()],
+            routes: vec!["train".into()],
+            excluded_service: vec![],
+            excluded_usage: vec![],
+        };
         for (file, ways, with_maxspeed, electrified, stations, relations) in
             [("osm/lauf-200115.osm.pbf", 66, 38, 65, 4, 29), ("osm/heidelberg.test.pbf", 330, 179, 318, 28, 52)]
         {
@@ -810,6 +823,44 @@ mod tests {
         std::fs::write(&p, "<?xml version=\"1.0\"?>\n<osm><node id=\"1\" lat=\"49\" lon=\"8\"></way></osm>").unwrap();
         let e = format!("{:#}", read_network(&p, &OsmFilter::default()).unwrap_err());
         assert!(e.contains("broken.osm") && e.contains("at byte") && e.contains("well-formed"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// S-Bahn and Stadtbahn lines are `route=light_rail` on `railway=light_rail` (or rail)
+    /// tracks: read by default; trams only when the region asks (issue 13, item 5).
+    #[test]
+    fn light_rail_lines_are_read_and_trams_only_by_configuration() {
+        let dir = std::env::temp_dir().join(format!("torpa-osm-light-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("lines.osm");
+        std::fs::write(
+            &p,
+            r#"<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6">
+  <node id="1" lat="49.00" lon="8.40"><tag k="railway" v="stop"/><tag k="name" v="A"/></node>
+  <node id="2" lat="49.01" lon="8.41"/>
+  <node id="3" lat="49.02" lon="8.42"><tag k="railway" v="stop"/><tag k="name" v="B"/></node>
+  <node id="4" lat="49.03" lon="8.43"><tag k="railway" v="tram_stop"/></node>
+  <way id="10"><nd ref="1"/><nd ref="2"/><nd ref="3"/><tag k="railway" v="light_rail"/></way>
+  <way id="11"><nd ref="3"/><nd ref="4"/><tag k="railway" v="tram"/></way>
+  <relation id="100"><member type="node" ref="1" role="stop"/><member type="way" ref="10" role=""/>
+    <member type="node" ref="3" role="stop"/><tag k="type" v="route"/><tag k="route" v="light_rail"/><tag k="ref" v="S4"/></relation>
+  <relation id="101"><member type="way" ref="11" role=""/><tag k="type" v="route"/><tag k="route" v="tram"/></relation>
+</osm>
+"#,
+        )
+        .unwrap();
+        let net = read_network(&p, &OsmFilter::default()).unwrap();
+        assert_eq!(net.routes.iter().map(|r| r.id).collect::<Vec<_>>(), [100], "the light-rail line, not the tram");
+        assert_eq!(net.routes[0].stops, [1, 3]);
+        assert_eq!(net.ways.iter().map(|w| w.id).collect::<Vec<_>>(), [10], "light_rail track; no tram track");
+        let trams = OsmFilter {
+            kinds: vec!["rail".into(), "light_rail".into(), "tram".into()],
+            routes: vec!["train".into(), "light_rail".into(), "tram".into()],
+            ..Default::default()
+        };
+        let net = read_network(&p, &trams).unwrap();
+        assert_eq!((net.routes.len(), net.ways.len()), (2, 2));
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

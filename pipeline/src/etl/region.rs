@@ -34,8 +34,12 @@ pub struct TileSpec {
 #[serde(deny_unknown_fields)]
 pub struct OsmSpec {
     pub source: SourceSpec,
-    /// `railway=*` values taken as track (default: rail; add light_rail or narrow_gauge).
+    /// `railway=*` values taken as track (default: rail and light_rail; add narrow_gauge, or
+    /// tram for a tram network).
     pub kinds: Option<Vec<String>>,
+    /// `route=*` values of the relations read as lines (default: train and light_rail, which
+    /// S-Bahn and Stadtbahn lines use; add tram for trams).
+    pub routes: Option<Vec<String>>,
     /// `service=*` values left out (default: yard, spur).
     pub excluded_service: Option<Vec<String>>,
     /// `usage=*` values left out (default: military, tourism, test).
@@ -48,6 +52,7 @@ impl OsmSpec {
         let d = super::osm::OsmFilter::default();
         super::osm::OsmFilter {
             kinds: self.kinds.clone().unwrap_or(d.kinds),
+            routes: self.routes.clone().unwrap_or(d.routes),
             excluded_service: self.excluded_service.clone().unwrap_or(d.excluded_service),
             excluded_usage: self.excluded_usage.clone().unwrap_or(d.excluded_usage),
         }
@@ -172,7 +177,8 @@ mod tests {
             )
         );
         let mut r = config("lauf.toml");
-        assert_eq!(r.osm.filter().kinds, ["rail"]);
+        assert_eq!(r.osm.filter().kinds, ["rail", "light_rail"]);
+        assert_eq!(r.osm.filter().routes, ["train", "light_rail"], "trams stay out by default");
         r.osm.kinds = Some(vec!["rail".into(), "narrow_gauge".into()]);
         assert_eq!(r.osm.filter().kinds, ["rail", "narrow_gauge"]);
         assert_eq!(r.osm.filter().excluded_service, ["yard", "spur"]);

@@ -246,7 +246,7 @@ pub fn build_region(
         stations: vec![],
         warnings,
         notes: vec![
-            "stop order and times from GTFS where a feed covers the line, else from OSM route=train relations".into(),
+            "stop order and times from GTFS where a feed covers the line, else from OSM route relations (train, light_rail by default)".into(),
             format!(
                 "without a timetable: track times = minimum running time of a VT612 + {:.0} % (estimate), dwell {DEFAULT_DWELL_S} s (estimate)",
                 TIME_MARGIN * 100.0
@@ -289,7 +289,7 @@ pub fn build_region(
             report.skipped.join("; ")
         } else {
             // Nothing failed and nothing was skipped: there was nothing to build.
-            "no line to build: no route=train relation of the OSM extract and no rail pattern of a GTFS feed \
+            "no line to build: no route relation (route=train, light_rail) of the OSM extract and no rail pattern of a GTFS feed \
              calls at two stations inside the region's bbox — check the bbox, that the extract holds the route \
              relations (not only the ways), and the feeds' route types (2, 100–117)"
                 .to_string()
