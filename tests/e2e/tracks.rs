@@ -311,7 +311,7 @@ fn broken_sources_fail_naming_the_source_and_the_stage() {
     fails_with(
         &tracks(&region, &d.join("mirror"), &d.join("out")),
         &d.join("out"),
-        &["stage osm", "no railway=rail ways", "no-rail.osm.pbf"],
+        &["stage osm", "no railway=rail/light_rail ways", "no-rail.osm.pbf"],
     );
 
     // An OSM XML extract (read since issue 13) with rail but no line on it: the message says
