@@ -71,8 +71,14 @@ pub enum RunError {
         "section {section} ({label}): no arrival after {steps} steps (at offset {offset_m:.0} m of {length_m:.0} m)"
     )]
     NoArrival { section: usize, label: String, steps: usize, offset_m: f64, length_m: f64 },
-    #[error("time step dt_s = {0}: expected 0 < dt_s ≤ 10 s")]
+    #[error("time step dt_s = {0}: expected 0.01 s ≤ dt_s ≤ 10 s (and a dwell step of 0.01 … 60 s)")]
     BadStep(f64),
+    #[error(
+        "the time series of this run would take about {:.1} GB ({rows} rows): more than the {:.1} GB a run may record; \
+         drive with a longer time step, or without the time series",
+        bytes / 1e9, budget / 1e9
+    )]
+    TooLarge { rows: usize, bytes: f64, budget: f64 },
 }
 
 /// How a section's timing came out.
@@ -124,6 +130,14 @@ pub struct Timeseries {
     /// Module columns, filled at the end of the run.
     pub modules: Vec<crate::power::Column>,
 }
+
+/// What one recorded row takes: 13 numbers, a state and a section index, and about ten
+/// module columns (an estimate of their number). Bytes.
+const ROW_BYTES: f64 = (13.0 + 10.0) * 8.0 + 8.0;
+
+/// The most a run's time series may take (its rows are allocated up front), bytes [E: a
+/// quarter of a 16 GB machine; the 129.7 km validation run takes ≈ 1.7 MB].
+pub const RECORD_BUDGET_BYTES: f64 = 4.0e9;
 
 /// A generous guess of the number of rows a run records, to allocate once.
 fn expected_rows(track: &Track, opts: &SimOptions) -> usize {
@@ -207,8 +221,19 @@ pub fn simulate(
     strategy: Strategy,
     opts: &SimOptions,
 ) -> Result<RunResult, RunError> {
-    if !(opts.dt_s > 0.0 && opts.dt_s <= 10.0) {
+    if !((0.01..=10.0).contains(&opts.dt_s)) {
         return Err(RunError::BadStep(opts.dt_s));
+    }
+    if !((0.01..=60.0).contains(&opts.dwell_dt_s)) {
+        return Err(RunError::BadStep(opts.dwell_dt_s));
+    }
+    // Refused up front, with the figure, rather than aborting on an allocation.
+    if opts.record {
+        let rows = expected_rows(track, opts);
+        let bytes = rows as f64 * ROW_BYTES;
+        if bytes > RECORD_BUDGET_BYTES {
+            return Err(RunError::TooLarge { rows, bytes, budget: RECORD_BUDGET_BYTES });
+        }
     }
     let mut em = vehicle.architecture.build().expect("architecture validated when the vehicle was loaded");
     let mut run = Run {

@@ -168,3 +168,108 @@ pub fn is_path_safe_id(id: &str) -> bool {
         && chars.next().is_some_and(|c| c.is_ascii_alphanumeric())
         && chars.all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
 }
+
+/// The admissible range of a number in a track file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    pub key: &'static str,
+    pub low: f64,
+    /// `low` itself is outside (a length must be > 0).
+    pub low_open: bool,
+    pub high: f64,
+    pub unit: &'static str,
+    /// Why these bounds: what a railway line has, and what keeps a run's memory bounded.
+    pub why: &'static str,
+}
+
+impl Range {
+    pub fn contains(&self, v: f64) -> bool {
+        (if self.low_open { v > self.low } else { v >= self.low }) && v <= self.high
+    }
+}
+
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let open = if self.low_open { "(" } else { "[" };
+        write!(f, "a value in {open}{}, {}] {} ({})", self.low, self.high, self.unit, self.why)
+    }
+}
+
+/// Every number a track file states, with its admissible range, checked when a track is read
+/// (the README's "Input limits" lists them). [E] estimates unless a source is named.
+pub const RANGES: [Range; 11] = [
+    Range { key: "stationary_time_s", low: 0.0, low_open: false, high: 86_400.0, unit: "s", why: "at most a day [E]" },
+    Range { key: "track_time_s", low: 0.0, low_open: true, high: 86_400.0, unit: "s", why: "at most a day [E]" },
+    Range {
+        key: "length_m",
+        low: 0.0,
+        low_open: true,
+        high: 100_000.0,
+        unit: "m",
+        why: "a subsection of at most 100 km: no plain line runs longer without a change of limit, supply or gradient [E]",
+    },
+    Range {
+        key: "max_speed_kmh",
+        low: 0.0,
+        low_open: true,
+        high: 600.0,
+        unit: "km/h",
+        why: "the wheel-rail record is 574.8 km/h [S]",
+    },
+    Range {
+        key: "altitude_difference_m",
+        low: -10_000.0,
+        low_open: false,
+        high: 10_000.0,
+        unit: "m",
+        why: "within the 100 ‰ of a 100 km subsection",
+    },
+    Range {
+        key: "curve_radius_m",
+        low: 0.0,
+        low_open: true,
+        high: 1.0e7,
+        unit: "m",
+        why: "straight track has none [E]",
+    },
+    Range {
+        key: "voltage_v",
+        low: 0.0,
+        low_open: false,
+        high: 50_000.0,
+        unit: "V",
+        why: "railway supplies run to 25 kV [S: EN 50163] [E: margin]",
+    },
+    Range {
+        key: "frequency_hz",
+        low: 0.0,
+        low_open: false,
+        high: 100.0,
+        unit: "Hz",
+        why: "0 (DC), 16.7 or 50 Hz [S: EN 50163]",
+    },
+    Range { key: "power_supply_kw", low: 0.0, low_open: false, high: 100_000.0, unit: "kW", why: "at most 100 MW [E]" },
+    Range {
+        key: "stationary_power_supply_kw",
+        low: 0.0,
+        low_open: false,
+        high: 100_000.0,
+        unit: "kW",
+        why: "at most 100 MW [E]",
+    },
+    Range {
+        key: "destination_power_supply_kw",
+        low: 0.0,
+        low_open: false,
+        high: 100_000.0,
+        unit: "kW",
+        why: "at most 100 MW [E]",
+    },
+];
+
+/// The longest section a track may have, m: a day's run at most, so that a run's envelope and
+/// time series stay within memory [E].
+pub const MAX_SECTION_LENGTH_M: f64 = 1_000_000.0;
+
+/// The most sections a track may have [E: a line of 10,000 stops is none].
+pub const MAX_SECTIONS: usize = 10_000;

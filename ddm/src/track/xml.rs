@@ -250,11 +250,15 @@ impl Validator<'_> {
         TrackError { file: self.file.into(), line: at.line, element: at.element.clone(), message }
     }
 
+    /// A number, within its range of [`super::RANGES`] where the attribute has one.
     fn number(&self, at: &At, attr: &str, value: &Option<String>) -> Result<Option<f64>, TrackError> {
         let Some(text) = value else { return Ok(None) };
         let t = text.trim();
         match t.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(Some(v)),
+            Ok(v) if v.is_finite() => match super::RANGES.iter().find(|r| r.key == attr) {
+                Some(r) if !r.contains(v) => Err(self.err(at, format!("attribute {attr} = {v}: expected {r}"))),
+                _ => Ok(Some(v)),
+            },
             _ => Err(self.err(at, format!("attribute {attr} = {text:?}: expected a finite number"))),
         }
     }
@@ -340,6 +344,12 @@ impl Validator<'_> {
         if raw.sections.is_empty() {
             return Err(self.err(&track_at, "has no <section>: expected at least one section".into()));
         }
+        if raw.sections.len() > super::MAX_SECTIONS {
+            return Err(self.err(
+                &track_at,
+                format!("has {} sections: expected at most {}", raw.sections.len(), super::MAX_SECTIONS),
+            ));
+        }
         let mut sections = Vec::with_capacity(raw.sections.len());
         for (i, s) in raw.sections.into_iter().enumerate() {
             let name = |id: &str| stations.iter().find(|st| st.id == id).map(|st| st.name.clone());
@@ -379,15 +389,7 @@ impl Validator<'_> {
 
     fn section(&self, at: &At, index: usize, s: RawSection) -> Result<Section, TrackError> {
         let stationary = self.required(at, "stationary_time_s", &s.stationary_time_s, "a time ≥ 0 s")?;
-        if stationary < 0.0 {
-            return Err(self.err(at, format!("attribute stationary_time_s = {stationary}: expected a time ≥ 0 s")));
-        }
         let track_time = self.number(at, "track_time_s", &s.track_time_s)?;
-        if let Some(t) = track_time
-            && t <= 0.0
-        {
-            return Err(self.err(at, format!("attribute track_time_s = {t}: expected a time > 0 s")));
-        }
         if s.subsections.is_empty() {
             return Err(self.err(at, "has no <subsection>: expected at least one subsection".into()));
         }
@@ -398,6 +400,16 @@ impl Validator<'_> {
                 element: format!("{}, subsection {}", at.element, j),
             };
             subsections.push(self.subsection(&sub_at, sub)?);
+        }
+        let length: f64 = subsections.iter().map(|s: &Subsection| s.length_m).sum();
+        if length > super::MAX_SECTION_LENGTH_M {
+            return Err(self.err(
+                at,
+                format!(
+                    "is {length:.0} m long: expected at most {:.0} m (a day's run; longer would not fit a run's memory)",
+                    super::MAX_SECTION_LENGTH_M
+                ),
+            ));
         }
         Ok(Section {
             stationary_time_s: stationary,
@@ -418,13 +430,7 @@ impl Validator<'_> {
 
     fn subsection(&self, at: &At, s: RawSubsection) -> Result<Subsection, TrackError> {
         let length = self.required(at, "length_m", &s.length_m, "a length > 0 m")?;
-        if length <= 0.0 {
-            return Err(self.err(at, format!("attribute length_m = {length}: expected a length > 0 m")));
-        }
         let speed = self.required(at, "max_speed_kmh", &s.max_speed_kmh, "a speed limit > 0 km/h")?;
-        if speed <= 0.0 {
-            return Err(self.err(at, format!("attribute max_speed_kmh = {speed}: expected a speed limit > 0 km/h")));
-        }
         // The rise is the gradient's definition (required, as in track.xsd); the inclination is
         // informative, for readers of the file: kept as written, never driven on. A stated
         // inclination that contradicts the rise is therefore accepted, as the schema accepts it.
@@ -474,11 +480,6 @@ impl Validator<'_> {
             ));
         }
         let radius = self.number(at, "curve_radius_m", &s.curve_radius_m)?;
-        if let Some(r) = radius
-            && r <= 0.0
-        {
-            return Err(self.err(at, format!("attribute curve_radius_m = {r}: expected a radius > 0 m")));
-        }
         let voltage = self.number(at, "voltage_v", &s.voltage_v)?;
         let frequency = self.number(at, "frequency_hz", &s.frequency_hz)?;
         Ok(Subsection {

@@ -71,7 +71,7 @@ fn missing_length_is_rejected() {
 #[test]
 fn negative_length_is_rejected() {
     let s = GOOD_SUB.replace(r#"length_m="1000""#, r#"length_m="-5""#);
-    rejects(&doc(&section(&s)), 8, &["subsection 0", "length_m = -5", "expected a length > 0 m"]);
+    rejects(&doc(&section(&s)), 8, &["subsection 0", "length_m = -5", "expected a value in (0, 100000] m"]);
 }
 
 #[test]
@@ -83,7 +83,7 @@ fn non_numeric_value_is_rejected() {
 #[test]
 fn zero_speed_is_rejected() {
     let s = GOOD_SUB.replace(r#"max_speed_kmh="100""#, r#"max_speed_kmh="0""#);
-    rejects(&doc(&section(&s)), 8, &["max_speed_kmh = 0", "expected a speed limit > 0 km/h"]);
+    rejects(&doc(&section(&s)), 8, &["max_speed_kmh = 0", "expected a value in (0, 600] km/h"]);
 }
 
 #[test]
@@ -175,5 +175,60 @@ fn a_track_id_that_is_not_path_safe_is_rejected() {
     for good in ["osm-183612", "gtfs-de_DB-1_2-3", "ulm-oberstdorf", "A.b_c-9"] {
         let text = doc(&section(GOOD_SUB)).replace("<track id=\"t\"", &format!("<track id=\"{good}\""));
         assert!(read_track_str(&text, "good.xml").is_ok(), "{good}");
+    }
+}
+
+/// Every number of a track file has an admissible range, checked when reading, with the
+/// range in the message (issue 14: such values aborted runs on allocations of 10–800 GB).
+#[test]
+fn values_outside_their_range_are_refused_when_read() {
+    let cases = [
+        (r#"length_m="1000""#, r#"length_m="1e12""#, "length_m = 1000000000000"),
+        (r#"length_m="1000""#, r#"length_m="NaN""#, "expected a finite number"),
+        (r#"max_speed_kmh="100""#, r#"max_speed_kmh="1e6""#, "km/h"),
+        (
+            r#"power_supply_type="0" power_supply_kw="N/A""#,
+            r#"power_supply_type="1" power_supply_kw="-5""#,
+            "power_supply_kw",
+        ),
+    ];
+    for (from, to, fragment) in cases {
+        let s = GOOD_SUB.replace(from, to);
+        assert_ne!(s, GOOD_SUB, "{to}");
+        rejects(&doc(&section(&s)), 8, &[fragment]);
+    }
+    let sec = section(GOOD_SUB);
+    for (to, fragment) in [
+        (r#"stationary_time_s="1e9""#, "stationary_time_s = 1000000000: expected a value in [0, 86400] s"),
+        (r#"stationary_time_s="1e308""#, "at most a day"),
+        (r#"stationary_time_s="0" track_time_s="1e12""#, "track_time_s = 1000000000000"),
+    ] {
+        rejects(&doc(&sec.replace(r#"stationary_time_s="0""#, to)), 7, &[fragment]);
+    }
+    let long = GOOD_SUB.replace(r#"length_m="1000""#, r#"length_m="90000""#);
+    let many = vec![long; 12].join("\n    ");
+    rejects(&doc(&section(&many)), 7, &["1080000 m long", "at most 1000000 m"]);
+}
+
+/// A run whose time series would not fit the recording budget is refused before it starts,
+/// with the figure; a time step outside 0.01 … 10 s likewise (issue 14).
+#[test]
+fn a_run_too_large_to_record_or_a_bad_step_is_refused_up_front() {
+    let t = track(vec![vec![sub(1_000_000.0, 0.0, 100.0)]; 10]);
+    let v = vehicle("vt612");
+    let opts = ddm::SimOptions { dt_s: 0.01, ..Default::default() };
+    match ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &opts) {
+        Err(e @ ddm::RunError::TooLarge { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("GB") && m.contains("rows") && m.contains("longer time step"), "{m}");
+        }
+        other => panic!("expected TooLarge, got {:?}", other.map(|r| r.running_time_s())),
+    }
+    for dt in [1e-6, 0.0, -1.0, 11.0, f64::NAN] {
+        let opts = ddm::SimOptions { dt_s: dt, ..Default::default() };
+        assert!(
+            matches!(ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &opts), Err(ddm::RunError::BadStep(_))),
+            "{dt}"
+        );
     }
 }
