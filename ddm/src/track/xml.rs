@@ -187,7 +187,41 @@ impl ElementLines {
         let mut reader = quick_xml::Reader::from_str(text);
         let mut out = ElementLines { track: 1, stations: vec![], sections: vec![], subsections: vec![] };
         let bytes = text.as_bytes();
+        let not_well_formed = |at: usize, what: String| TrackError {
+            file: file.into(),
+            line: line_of(bytes, at),
+            element: "file".into(),
+            message: format!("is not well-formed XML: {what}"),
+        };
+        // XML 1.0 allows no control character but tab, newline and carriage return, neither
+        // as a byte nor as a character reference.
+        if let Some(at) = bytes.iter().position(|&b| b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r')) {
+            return Err(not_well_formed(at, format!("control character 0x{:02X}", bytes[at])));
+        }
+        let mut from = 0;
+        while let Some(k) = text[from..].find("&#") {
+            let at = from + k;
+            let end = text[at..].find(';').map_or(text.len(), |e| at + e);
+            let digits = &text[at + 2..end];
+            let code = match digits.strip_prefix('x').or_else(|| digits.strip_prefix('X')) {
+                Some(hex) => u32::from_str_radix(hex, 16).ok(),
+                None => digits.parse::<u32>().ok(),
+            };
+            let allowed = code
+                .is_some_and(|c| matches!(c, 0x9 | 0xA | 0xD | 0x20..=0xD7FF | 0xE000..=0xFFFD | 0x10000..=0x10FFFF));
+            if !allowed {
+                return Err(not_well_formed(
+                    at,
+                    format!(
+                        "character reference {:?} is not an XML 1.0 character",
+                        &text[at..(end + 1).min(text.len())]
+                    ),
+                ));
+            }
+            from = end.min(text.len());
+        }
         let (mut counted_to, mut line) = (0usize, 1usize);
+        let (mut depth, mut roots) = (0usize, 0usize);
         loop {
             let before = reader.buffer_position() as usize;
             let event = reader.read_event().map_err(|e| {
@@ -202,7 +236,48 @@ impl ElementLines {
             let name = match &event {
                 Event::Start(e) | Event::Empty(e) => {
                     let n: &[u8] = e.name().0.as_ref();
+                    let at = before + bytes[before..].iter().position(|&b| b == b'<').unwrap_or(0);
+                    if depth == 0 {
+                        roots += 1;
+                        if roots > 1 {
+                            return Err(not_well_formed(
+                                at,
+                                format!("a second root element <{}>: expected one <track>", String::from_utf8_lossy(n)),
+                            ));
+                        }
+                        if n != b"track" {
+                            return Err(not_well_formed(
+                                at,
+                                format!("the root element is <{}>: expected <track>", String::from_utf8_lossy(n)),
+                            ));
+                        }
+                    }
+                    for a in e.attributes().with_checks(true) {
+                        let a = a.map_err(|err| {
+                            not_well_formed(at, format!("an attribute of <{}>: {err}", String::from_utf8_lossy(n)))
+                        })?;
+                        if a.value.contains('<') {
+                            return Err(not_well_formed(
+                                at,
+                                format!(
+                                    "attribute {} of <{}> holds a '<': expected it written as &lt;",
+                                    a.key.as_ref(),
+                                    String::from_utf8_lossy(n)
+                                ),
+                            ));
+                        }
+                    }
+                    if matches!(event, Event::Start(_)) {
+                        depth += 1;
+                    }
                     n.to_vec()
+                }
+                Event::End(_) => {
+                    depth = depth.saturating_sub(1);
+                    continue;
+                }
+                Event::Text(t) if depth == 0 && !AsRef::<str>::as_ref(t).trim().is_empty() => {
+                    return Err(not_well_formed(before, "text outside the root element".into()));
                 }
                 Event::Eof => break,
                 _ => continue,

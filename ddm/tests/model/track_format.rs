@@ -232,3 +232,23 @@ fn a_run_too_large_to_record_or_a_bad_step_is_refused_up_front() {
         );
     }
 }
+
+/// What is not well-formed XML is refused, naming the line and what is wrong (issue 14: these
+/// five passed check-track).
+#[test]
+fn not_well_formed_xml_is_refused_naming_the_line() {
+    let good = doc(&section(GOOD_SUB));
+    assert!(read_track_str(&good, "good.xml").is_ok());
+    let cases: Vec<(String, usize, &str)> = vec![
+        (format!("{good}<track id=\"u\" name=\"u\"/>\n"), 11, "a second root element <track>"),
+        (good.replace("<track id", "<trak id").replace("</track>", "</trak>"), 2, "the root element is <trak>"),
+        (good.replace("name=\"Alpha\"", "name=\"A<pha\""), 4, "holds a '<'"),
+        (good.replace("name=\"Alpha\"", "name=\"Al\u{0}pha\""), 4, "control character 0x00"),
+        (good.replace("name=\"Alpha\"", "name=\"Al&#x1F;pha\""), 4, "character reference \"&#x1F;\""),
+    ];
+    for (text, line, fragment) in cases {
+        let e = read_track_str(&text, "bad.xml").expect_err(fragment);
+        assert_eq!(e.line, line, "{fragment}: {e}");
+        assert!(e.to_string().contains("not well-formed") && e.to_string().contains(fragment), "{e}");
+    }
+}
