@@ -465,6 +465,36 @@ fn a_missing_tile_of_a_tile_pattern_is_skipped_with_a_warning() {
     assert!(warnings.iter().any(|w| w.contains("dem/N49E010.hgt.zip") && w.contains("skipped")), "{warnings:?}");
     assert!(report["sources"].as_object().unwrap().contains_key("dem/N49E011.hgt.zip"));
     assert!(!report["tracks"].as_array().unwrap().is_empty());
+
+    // No tile of the pattern in the offline mirror: the message says so and what to do
+    // (issue 13, item 6: it said "no raster given").
+    let region = dir.join("lauf-no-tiles.toml");
+    region_with_dem("lauf", &tiles.replace("lat = [49, 49], lon = [10, 11]", "lat = [47, 47], lon = [5, 5]"), &region);
+    let o = tracks(&region, &data, &dir.join("out-none"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("none of the region's elevation rasters is there"), "{err}");
+    assert!(err.contains("dem/N47E005.hgt.zip") && err.contains("mirror"), "{err}");
+
+    // A broken or empty raster: named, with what was expected (it said GDAL's "returned a
+    // NULL pointer. Error msg: ''").
+    for (name, bytes, fragment) in [
+        ("empty.hgt", &b""[..], "is empty (0 bytes)"),
+        ("broken.tif", &b"II*\0 not really a TIFF"[..], "cannot be read as a raster"),
+    ] {
+        let d = dir.join(name);
+        std::fs::create_dir_all(d.join("mirror/dem")).unwrap();
+        std::fs::write(d.join("mirror/dem").join(name), bytes).unwrap();
+        for f in ["osm/lauf-200115.osm.pbf", "gtfs/s2_nuernberg_lauf.zip", "stations/db-stations-full.ndjson"] {
+            std::fs::create_dir_all(d.join("mirror").join(f).parent().unwrap()).unwrap();
+            let _ = std::os::unix::fs::symlink(data.join(f), d.join("mirror").join(f));
+        }
+        let region = d.join("lauf-broken-dem.toml");
+        region_with_dem("lauf", &format!("sources = [{{ name = \"dem/{name}\" }}]"), &region);
+        let o = tracks(&region, &d.join("mirror"), &d.join("out"));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(fragment) && err.contains(name), "{name}: {err}");
+        assert!(!err.contains("NULL pointer"), "{err}");
+    }
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -129,7 +129,29 @@ impl Dem {
         let mut tiles = Vec::with_capacity(paths.len());
         for p in paths {
             let gp = gdal_path(p);
-            let ds = gdal::Dataset::open(&gp).with_context(|| format!("dem: opening {} with GDAL", p.display()))?;
+            if std::fs::metadata(p).is_ok_and(|m| m.len() == 0) {
+                bail!(
+                    "dem: {} is empty (0 bytes): expected an elevation raster (SRTM .hgt, zipped .hgt, GeoTIFF); a failed \
+                     or interrupted download leaves such a file — fetch it again",
+                    p.display()
+                );
+            }
+            let ds = gdal::Dataset::open(&gp).map_err(|e| {
+                // GDAL's own message is often empty ("returned a NULL pointer. Error msg: ''").
+                let why = e.to_string();
+                let why = match why.split_once("Error msg: '") {
+                    Some((_, msg)) if !msg.trim_end_matches('\'').trim().is_empty() => {
+                        format!("GDAL: {}", msg.trim_end_matches('\''))
+                    }
+                    Some(_) => "GDAL recognises no raster format in it".to_string(),
+                    None => why,
+                };
+                anyhow::anyhow!(
+                    "dem: {}: cannot be read as a raster ({why}): expected an elevation raster (SRTM .hgt, zipped .hgt, \
+                     GeoTIFF/COG); is it truncated, or another kind of file?",
+                    p.display()
+                )
+            })?;
             let gt = ds.geo_transform().with_context(|| format!("dem: {}: no geotransform", p.display()))?;
             if gt[2] != 0.0 || gt[4] != 0.0 || gt[5] >= 0.0 {
                 bail!("dem: {}: expected a north-up raster (geotransform {gt:?})", p.display());

@@ -146,19 +146,30 @@ pub fn build_region(
     let fetcher = Fetcher::new(cache, mirror, std::time::Duration::from_secs(60))?;
     let osm_path = fetch(&fetcher, &region.osm.source).context("stage fetch (osm)")?;
     let mut warnings = Vec::new();
-    let (mut dem_paths, mut dem_names) = (Vec::new(), Vec::new());
+    let (mut dem_paths, mut dem_names, mut missing_tiles) = (Vec::new(), Vec::new(), Vec::new());
     for s in region.dem_sources() {
         match fetch(&fetcher, &s) {
             Ok(p) => {
                 dem_paths.push(p);
                 dem_names.push(s.name.clone());
             }
-            // A tile of a pattern that does not exist: the sea, or beyond the data set.
+            // A tile of a pattern that is not there: the sea, beyond the data set, or not mirrored.
             Err(e) if s.tile && e.downcast_ref::<super::fetch::NotFound>().is_some() => {
-                warnings.push(format!("elevation tile {} does not exist (sea?): skipped", s.name));
+                warnings.push(format!(
+                    "elevation tile {} is not there: skipped (the sea, beyond the data set, or missing from the mirror)",
+                    s.name
+                ));
+                missing_tiles.push(s.name.clone());
             }
             Err(e) => return Err(e.context("stage fetch (dem)")),
         }
+    }
+    if dem_paths.is_empty() {
+        bail!(
+            "stage fetch (dem): none of the region's elevation rasters is there ({}): expected at least one covering \
+             the area — with an offline mirror (--mirror), put the tiles into it; without one, check the region's [dem]",
+            if missing_tiles.is_empty() { "the region names none".to_string() } else { missing_tiles.join(", ") }
+        );
     }
     let gtfs_paths: Vec<PathBuf> = region
         .gtfs
