@@ -618,3 +618,48 @@ fn a_region_with_urls_downloads_caches_revalidates_and_builds() {
     std::fs::remove_dir_all(dir).unwrap();
     let _ = std::fs::remove_dir_all(mirror.with_extension("cache"));
 }
+
+/// The two directions of a line on the same rails get mirror-image subsections — lengths in
+/// reverse order, rises negated — also over a 40 m step in the elevation (issue 13, item 4:
+/// one direction got a single −30 ‰ subsection, the other +13.8 and +40 ‰). On the Lauf
+/// extract the R3 and R31 run Lauf (rechts Pegnitz) – Ludwigshöhe in opposite directions.
+#[test]
+fn the_two_directions_of_a_line_are_mirror_images() {
+    let Some(data) = sample_data() else { return };
+    let dir = out_dir("tracks-mirror");
+    let mirror = dir.join("mirror");
+    std::fs::create_dir_all(mirror.join("dem")).unwrap();
+    for f in ["osm/lauf-200115.osm.pbf", "gtfs/s2_nuernberg_lauf.zip", "stations/db-stations-full.ndjson"] {
+        std::fs::create_dir_all(mirror.join(f).parent().unwrap()).unwrap();
+        std::os::unix::fs::symlink(data.join(f), mirror.join(f)).unwrap();
+    }
+    // 330 m west of 11.263° E, 370 m east of it: a 40 m step halfway between the stations.
+    let (w, h) = (540usize, 360usize);
+    let gt = [11.20, 1.0 / 3600.0, 0.0, 49.55, 0.0, -1.0 / 3600.0];
+    let z: Vec<i16> = (0..w * h).map(|k| if gt[0] + (k % w) as f64 * gt[1] < 11.263 { 330 } else { 370 }).collect();
+    let mut z = gdal::raster::Buffer::new((w, h), z);
+    let driver = gdal::DriverManager::get_driver_by_name("GTiff").unwrap();
+    let mut ds = driver.create_with_band_type::<i16, _>(mirror.join("dem/step.tif"), w, h, 1).unwrap();
+    ds.set_geo_transform(&gt).unwrap();
+    ds.set_spatial_ref(&gdal::spatial_ref::SpatialRef::from_epsg(4326).unwrap()).unwrap();
+    ds.rasterband(1).unwrap().write((0, 0), (w, h), &mut z).unwrap();
+    drop(ds);
+    let region = dir.join("lauf-step.toml");
+    region_with_dem("lauf", "sources = [{ name = \"dem/step.tif\" }]", &region);
+    let out = dir.join("out");
+    let o = tracks(&region, &mirror, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |id: &str| ddm::read_track(&out.join(format!("{id}.xml"))).unwrap();
+    let (a, b) = (read("osm-966697"), read("osm-1019712"));
+    let subs = |t: &ddm::track::Track| -> Vec<(f64, f64)> {
+        t.sections.iter().flat_map(|s| s.subsections.iter().map(|u| (u.length_m, u.altitude_difference_m))).collect()
+    };
+    let (fa, fb) = (subs(&a), subs(&b));
+    assert!(fa.len() >= 2, "the step splits the line: {fa:?}");
+    let mirrored: Vec<(f64, f64)> = fb.iter().rev().map(|&(l, dh)| (l, -dh)).collect();
+    assert_eq!(fa.len(), mirrored.len(), "{fa:?} against the reverse {fb:?}");
+    for (x, y) in fa.iter().zip(&mirrored) {
+        assert!((x.0 - y.0).abs() < 1e-6 && (x.1 - y.1).abs() < 1e-6, "{fa:?} against the reverse {fb:?}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -63,6 +63,33 @@ struct Key {
 }
 
 /// Build the subsections of one section.
+/// The points of the path driven the other way: positions from the other end, each point
+/// carrying the attributes of the edge that now leaves it (the one that reached it before);
+/// `total_m` is the path's length.
+pub fn reverse_points(points: &[PathPoint], total_m: f64) -> Vec<PathPoint> {
+    let n = points.len();
+    (0..n)
+        .map(|i| {
+            let at = &points[n - 1 - i];
+            let edge = &points[(n as isize - 2 - i as isize).max(0) as usize];
+            PathPoint { s_m: total_m - at.s_m, lat_deg: at.lat_deg, lon_deg: at.lon_deg, ..edge.clone() }
+        })
+        .collect()
+}
+
+/// Subsections of the other direction: in reverse order, rises and inclinations negated.
+pub fn reverse_subsections(subs: Vec<Subsection>) -> Vec<Subsection> {
+    subs.into_iter()
+        .rev()
+        .map(|s| Subsection {
+            // (+ 0.0 keeps a level stretch at 0, not −0.)
+            altitude_difference_m: -s.altitude_difference_m + 0.0,
+            inclination_permille: -s.inclination_permille + 0.0,
+            ..s
+        })
+        .collect()
+}
+
 pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules) -> Vec<Subsection> {
     let n = profile.s_m.len();
     if n < 2 || points.is_empty() {

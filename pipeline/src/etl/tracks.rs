@@ -710,18 +710,38 @@ fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<
             tunnel: way.is_some_and(|w| w.tunnel),
         });
     }
+    // Profile and sections are made in the path's canonical orientation (from the end that
+    // comes first by latitude, then longitude), so that the two directions of a line on the
+    // same rails get mirror-image subsections: sampling, smoothing and the gradient classes'
+    // hysteresis all run from one end.
+    let canonical = (coords[0].0, coords[0].1) <= (coords[coords.len() - 1].0, coords[coords.len() - 1].1);
+    let (c_coords, c_points, c_structures) = if canonical {
+        (coords.clone(), points.clone(), structures.clone())
+    } else {
+        let total = cum[cum.len() - 1];
+        let rc: Vec<(f64, f64)> = coords.iter().rev().copied().collect();
+        (
+            rc,
+            super::section::reverse_points(&points, total),
+            structures.iter().map(|&(a, b)| (total - b, total - a)).collect(),
+        )
+    };
     let profile = inp
         .dem
-        .profile(&coords, &ProfileRules::default(), |s| structures.iter().any(|&(x, y)| s >= x && s <= y))
+        .profile(&c_coords, &ProfileRules::default(), |s| c_structures.iter().any(|&(x, y)| s >= x && s <= y))
         .map_err(|e| anyhow::Error::new(DemGap(e.context("stage dem"))))?;
     t.voids += profile.voids_filled;
-    let subs = subsections(&points, &profile, &SectionRules::default());
+    let mut subs = subsections(&c_points, &profile, &SectionRules::default());
+    let mut ends = (profile.elevation_m[0], *profile.elevation_m.last().expect("a profile has samples"));
+    if !canonical {
+        subs = super::section::reverse_subsections(subs);
+        ends = (ends.1, ends.0);
+    }
     for s in &subs {
         t.grade_min = t.grade_min.min(s.inclination_permille);
         t.grade_max = t.grade_max.max(s.inclination_permille);
     }
     t.length += path.length_m;
-    let ends = (profile.elevation_m[0], *profile.elevation_m.last().expect("a profile has samples"));
     Ok((subs, ends))
 }
 
