@@ -164,13 +164,7 @@ pub fn build_region(
             Err(e) => return Err(e.context("stage fetch (dem)")),
         }
     }
-    if dem_paths.is_empty() {
-        bail!(
-            "stage fetch (dem): none of the region's elevation rasters is there ({}): expected at least one covering \
-             the area — with an offline mirror (--mirror), put the tiles into it; without one, check the region's [dem]",
-            if missing_tiles.is_empty() { "the region names none".to_string() } else { missing_tiles.join(", ") }
-        );
-    }
+
     let gtfs_paths: Vec<PathBuf> = region
         .gtfs
         .sources
@@ -192,6 +186,13 @@ pub fn build_region(
             filter.kinds.join("/"),
             net.rail_ways_seen,
             region.name
+        );
+    }
+    if dem_paths.is_empty() {
+        bail!(
+            "stage dem: none of the region's elevation rasters is there ({}): expected at least one covering the area \
+             — with an offline mirror (--mirror), put the tiles into it; without one, check the region's [dem]",
+            if missing_tiles.is_empty() { "the region names none".to_string() } else { missing_tiles.join(", ") }
         );
     }
     let dem = Dem::open(&dem_paths).context("stage dem")?;
