@@ -221,7 +221,15 @@ impl ElementLines {
             from = end.min(text.len());
         }
         let (mut counted_to, mut line) = (0usize, 1usize);
-        let (mut depth, mut roots) = (0usize, 0usize);
+        let (mut depth, mut roots, mut last_rank) = (0usize, 0usize, 0u8);
+        let not_well_formed_order = |at: usize, element: String| TrackError {
+            file: file.into(),
+            line: line_of(bytes, at),
+            element: element.clone(),
+            message: "is out of the schema's order: expected <provenance> (optional), then <stations>, then the \
+                      <section> elements"
+                .into(),
+        };
         loop {
             let before = reader.buffer_position() as usize;
             let event = reader.read_event().map_err(|e| {
@@ -266,6 +274,19 @@ impl ElementLines {
                                 ),
                             ));
                         }
+                    }
+                    // Schema order inside <track>: <provenance>?, <stations>, <section>+.
+                    if depth == 1 {
+                        let rank = match n {
+                            b"provenance" => 0,
+                            b"stations" => 1,
+                            b"section" => 2,
+                            _ => 3,
+                        };
+                        if rank < last_rank {
+                            return Err(not_well_formed_order(at, String::from_utf8_lossy(n).into_owned()));
+                        }
+                        last_rank = rank.min(2).max(last_rank);
                     }
                     if matches!(event, Event::Start(_)) {
                         depth += 1;
@@ -438,6 +459,24 @@ impl Validator<'_> {
                     return Err(self
                         .err(&at, format!("attribute {attr} = {id:?}: expected the id of a <station> in <stations>")));
                 }
+            }
+            if s.from == s.to {
+                return Err(
+                    self.err(&at, format!("runs from station {:?} to itself: expected two different stations", s.from))
+                );
+            }
+            // The sections form one chain: each starts where the one before it ends.
+            if let Some(previous) = sections.last().map(|p: &Section| p.to.clone())
+                && s.from != previous
+            {
+                return Err(self.err(
+                    &at,
+                    format!(
+                        "attribute from = {:?}: expected {previous:?}, where section {} ends (the sections form one chain)",
+                        s.from,
+                        i - 1
+                    ),
+                ));
             }
             let section = self.section(&at, i, s)?;
             sections.push(section);

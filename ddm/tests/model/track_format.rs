@@ -252,3 +252,28 @@ fn not_well_formed_xml_is_refused_naming_the_line() {
         assert!(e.to_string().contains("not well-formed") && e.to_string().contains(fragment), "{e}");
     }
 }
+
+/// Accepted before, refused now (issue 14): elements out of the schema's order, a gap in the
+/// chain of sections, a section from a station to itself.
+#[test]
+fn schema_order_a_broken_chain_and_a_section_to_itself_are_refused() {
+    let sec = |from: &str, to: &str| {
+        format!("  <section from=\"{from}\" to=\"{to}\" stationary_time_s=\"0\">\n    {GOOD_SUB}\n  </section>\n")
+    };
+    let stations =
+        "  <stations>\n    <station id=\"A\" name=\"Alpha\"/>\n    <station id=\"B\" name=\"Beta\"/>\n  </stations>\n";
+    let head = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<track id=\"t\" name=\"t\">\n";
+    // <section> before <stations>.
+    let text = format!("{head}{}{stations}</track>\n", sec("A", "B"));
+    let e = read_track_str(&text, "bad.xml").unwrap_err();
+    assert!(e.to_string().contains("out of the schema's order") && e.line == 6, "{e}");
+    // A → B, then A → B again: the second does not start where the first ends.
+    let text = format!("{head}{stations}{}{}</track>\n", sec("A", "B"), sec("A", "B"));
+    rejects(&text, 10, &["section 1", "attribute from = \"A\": expected \"B\"", "one chain"]);
+    // A → A.
+    let text = format!("{head}{stations}{}</track>\n", sec("A", "A"));
+    rejects(&text, 7, &["to itself"]);
+    // A → B → A is a chain (a return trip).
+    let text = format!("{head}{stations}{}{}</track>\n", sec("A", "B"), sec("B", "A"));
+    assert!(read_track_str(&text, "good.xml").is_ok());
+}
