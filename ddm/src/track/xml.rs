@@ -222,6 +222,12 @@ impl ElementLines {
         }
         let (mut counted_to, mut line) = (0usize, 1usize);
         let (mut depth, mut roots, mut last_rank) = (0usize, 0usize, 0u8);
+        let schema_error = |at: usize, element: &str, message: String| TrackError {
+            file: file.into(),
+            line: line_of(bytes, at),
+            element: format!("<{element}>"),
+            message,
+        };
         let not_well_formed_order = |at: usize, element: String| TrackError {
             file: file.into(),
             line: line_of(bytes, at),
@@ -260,10 +266,29 @@ impl ElementLines {
                             ));
                         }
                     }
+                    let element = String::from_utf8_lossy(n).into_owned();
+                    let Some((allowed, required)) = schema_attributes(&element) else {
+                        return Err(schema_error(
+                            at,
+                            &element,
+                            format!("is not an element of the track schema: expected one of {SCHEMA_ELEMENTS:?}"),
+                        ));
+                    };
+                    let mut seen: Vec<String> = Vec::new();
                     for a in e.attributes().with_checks(true) {
                         let a = a.map_err(|err| {
                             not_well_formed(at, format!("an attribute of <{}>: {err}", String::from_utf8_lossy(n)))
                         })?;
+                        let key: &str = a.key.as_ref();
+                        let namespace = key.starts_with("xmlns") || key.starts_with("xsi:");
+                        if !namespace && !allowed.contains(&key) {
+                            return Err(schema_error(
+                                at,
+                                &element,
+                                format!("attribute {key} is not in the track schema: expected one of {allowed:?}"),
+                            ));
+                        }
+                        seen.push(key.to_string());
                         if a.value.contains('<') {
                             return Err(not_well_formed(
                                 at,
@@ -274,6 +299,13 @@ impl ElementLines {
                                 ),
                             ));
                         }
+                    }
+                    if let Some(missing) = required.iter().find(|r| !seen.iter().any(|k| k == *r)) {
+                        return Err(schema_error(
+                            at,
+                            &element,
+                            format!("attribute {missing} is missing: the track schema requires it"),
+                        ));
                     }
                     // Schema order inside <track>: <provenance>?, <stations>, <section>+.
                     if depth == 1 {
@@ -324,6 +356,58 @@ impl ElementLines {
         }
         Ok(out)
     }
+}
+
+/// The elements of data/schema/track.xsd.
+const SCHEMA_ELEMENTS: [&str; 8] =
+    ["track", "provenance", "source", "note", "stations", "station", "section", "subsection"];
+
+/// The attributes track.xsd allows on `element`, and the required ones this scan reports (those
+/// the deserialiser needs; the others the validator reports with the section and subsection);
+/// `None` for an element the schema does not have.
+type AttributeLists = (&'static [&'static str], &'static [&'static str]);
+
+fn schema_attributes(element: &str) -> Option<AttributeLists> {
+    Some(match element {
+        "track" => (&["format_version", "id", "name"], &["id", "name"]),
+        "provenance" => (&["created_by", "created", "license"], &[]),
+        "source" => (&["id", "description"], &["id", "description"]),
+        "note" | "stations" => (&[], &[]),
+        "station" => (
+            &["id", "name", "ds100", "eva", "lat_deg", "lon_deg", "elevation_m", "km", "line", "source"],
+            &["id", "name"],
+        ),
+        "section" => (
+            &[
+                "from",
+                "to",
+                "stationary_time_s",
+                "stationary_power_supply_kw",
+                "track_time_s",
+                "destination_power_supply_kw",
+                "reversal",
+                "source",
+            ],
+            &["from", "to"],
+        ),
+        "subsection" => (
+            &[
+                "length_m",
+                "altitude_difference_m",
+                "inclination_permille",
+                "max_speed_kmh",
+                "power_supply_type",
+                "power_supply_kw",
+                "voltage_v",
+                "frequency_hz",
+                "curve_radius_m",
+                "tunnel",
+                "source",
+            ],
+            &[],
+        ),
+        _ => return None,
+    })
 }
 
 fn line_of(bytes: &[u8], at: usize) -> usize {

@@ -277,3 +277,25 @@ fn schema_order_a_broken_chain_and_a_section_to_itself_are_refused() {
     let text = format!("{head}{stations}{}{}</track>\n", sec("A", "B"), sec("B", "A"));
     assert!(read_track_str(&text, "good.xml").is_ok());
 }
+
+/// Schema-level errors point at the element, not at line 2 (issue 14): an attribute the schema
+/// does not have, an element it does not have, a duplicate attribute, a missing `@id`.
+#[test]
+fn schema_errors_name_the_element_and_its_line() {
+    let good = doc(&section(GOOD_SUB));
+    let cases = [
+        (
+            good.replace("max_speed_kmh=\"100\"", "max_speed_kmh=\"100\" maxspeed=\"100\""),
+            8,
+            "attribute maxspeed is not in the track schema",
+        ),
+        (good.replace("    <station id=\"B\"", "    <platform id=\"P\"/>\n    <station id=\"B\""), 5, "<platform>"),
+        (good.replace("name=\"Alpha\"", "name=\"Alpha\" name=\"Beta\""), 4, "duplicated attribute"),
+        (good.replace("<station id=\"B\" name=\"Beta\"/>", "<station name=\"Beta\"/>"), 5, "attribute id is missing"),
+    ];
+    for (text, line, fragment) in cases {
+        let e = read_track_str(&text, "bad.xml").expect_err(fragment);
+        assert_eq!(e.line, line, "{fragment}: {e}");
+        assert!(e.to_string().contains(fragment), "{e}");
+    }
+}
