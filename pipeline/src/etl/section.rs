@@ -41,6 +41,7 @@ impl Default for SectionRules {
     }
 }
 
+#[cfg(test)]
 /// Radius of the circle through three points (planar, metres around the middle point).
 pub fn circumradius_m(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
     let m_per_deg_lat = 111_132.0;
@@ -52,6 +53,65 @@ pub fn circumradius_m(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
         ((ax * ax + ay * ay).sqrt(), (cx * cx + cy * cy).sqrt(), ((ax - cx).powi(2) + (ay - cy).powi(2)).sqrt());
     let cross = (ax * cy - ay * cx).abs();
     if cross < 1e-9 { f64::INFINITY } else { ab * bc * ca / (2.0 * cross) }
+}
+
+/// Radius of curvature fitted by least squares through `points` (lat, lon), metres; infinite
+/// on a straight line. In a local plane with the x axis along the chord from the first to the
+/// last point, a parabola y = a + b·x + c·x² is fitted to all points (well conditioned for the
+/// shallow arcs of railway curves, unlike an algebraic circle fit over a short arc), and its
+/// curvature 2c / (1 + b²)^{3/2} is taken at the middle point. Over a window of many points it
+/// averages out the noise of OSM geometry that three points alone pass on.
+pub fn fitted_radius_m(points: &[(f64, f64)]) -> f64 {
+    if points.len() < 3 {
+        return f64::INFINITY;
+    }
+    let mid = points[points.len() / 2];
+    let m_per_deg_lat = 111_132.0;
+    let m_per_deg_lon = 111_320.0 * mid.0.to_radians().cos();
+    let xy: Vec<(f64, f64)> =
+        points.iter().map(|p| ((p.1 - mid.1) * m_per_deg_lon, (p.0 - mid.0) * m_per_deg_lat)).collect();
+    let (first, last) = (xy[0], xy[xy.len() - 1]);
+    let chord = ((last.0 - first.0).powi(2) + (last.1 - first.1).powi(2)).sqrt();
+    if chord < 1e-6 {
+        return f64::INFINITY;
+    }
+    let (cos, sin) = ((last.0 - first.0) / chord, (last.1 - first.1) / chord);
+    // Rotated onto the chord, around the middle point, and scaled to the chord.
+    let uv: Vec<(f64, f64)> =
+        xy.iter().map(|&(x, y)| ((x * cos + y * sin) / chord, (-x * sin + y * cos) / chord)).collect();
+    let a = nalgebra::DMatrix::from_fn(uv.len(), 3, |i, j| [1.0, uv[i].0, uv[i].0 * uv[i].0][j]);
+    let rhs = nalgebra::DVector::from_fn(uv.len(), |i, _| uv[i].1);
+    let Ok(sol) = a.svd(true, true).solve(&rhs, 1e-12) else { return f64::INFINITY };
+    let (a0, b, c) = (sol[0], sol[1], sol[2]);
+    let curvature = 2.0 * c / (1.0 + b * b).powf(1.5) / chord;
+    if !(curvature.is_finite() && curvature.abs() > 1e-7) {
+        return f64::INFINITY;
+    }
+    // The parabola's osculating circle starts a geometric fit (Gauss–Newton on the distances
+    // of the points from the circle), which removes the parabola's bias on longer arcs.
+    let r0 = 1.0 / curvature.abs();
+    let normal = (-b, 1.0);
+    let norm = (normal.0 * normal.0 + normal.1 * normal.1).sqrt();
+    let side = curvature.signum();
+    let (cu, cv) = (side * normal.0 / norm * r0 / chord, a0 + side * normal.1 / norm * r0 / chord);
+    // Back to metres around the middle point.
+    let (mut cx, mut cy, mut r) = ((cu * cos - cv * sin) * chord, (cu * sin + cv * cos) * chord, r0);
+    for _ in 0..8 {
+        let mut jtj = nalgebra::Matrix3::<f64>::zeros();
+        let mut jtr = nalgebra::Vector3::<f64>::zeros();
+        for &(x, y) in &xy {
+            let d = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt().max(1e-9);
+            let j = nalgebra::Vector3::new(-(x - cx) / d, -(y - cy) / d, -1.0);
+            jtj += j * j.transpose();
+            jtr += j * (d - r);
+        }
+        let Some(step) = jtj.lu().solve(&(-jtr)) else { break };
+        (cx, cy, r) = (cx + step[0], cy + step[1], r + step[2]);
+        if step.norm() < 1e-9 * r.abs().max(1.0) {
+            break;
+        }
+    }
+    if r.is_finite() && r > 0.0 { r } else { r0 }
 }
 
 /// The attributes that start a new subsection when they change.
@@ -203,18 +263,20 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
             let a = &points[ai];
             let length = to - from;
             let dh = z1 - z0;
-            // Tightest radius over the subsection, measured over chords of ~radius_chord_m.
+            // Tightest radius over the subsection: a least-squares circle over the path points
+            // within ±radius_chord_m of each point (the window must reach that far both ways).
             let inside: Vec<&PathPoint> = points.iter().filter(|p| p.s_m >= from && p.s_m <= to).collect();
             let mut radius = f64::INFINITY;
-            for (i, b) in inside.iter().enumerate() {
-                let before = inside[..i].iter().rev().find(|p| b.s_m - p.s_m >= rules.radius_chord_m);
-                let after = inside[i + 1..].iter().find(|p| p.s_m - b.s_m >= rules.radius_chord_m);
-                if let (Some(x), Some(y)) = (before, after) {
-                    radius = radius.min(circumradius_m(
-                        (x.lat_deg, x.lon_deg),
-                        (b.lat_deg, b.lon_deg),
-                        (y.lat_deg, y.lon_deg),
-                    ));
+            for b in &inside {
+                let window: Vec<(f64, f64)> = inside
+                    .iter()
+                    .filter(|p| (p.s_m - b.s_m).abs() <= rules.radius_chord_m + 1e-9)
+                    .map(|p| (p.lat_deg, p.lon_deg))
+                    .collect();
+                let reaches = inside.first().is_some_and(|p| b.s_m - p.s_m >= rules.radius_chord_m)
+                    && inside.last().is_some_and(|p| p.s_m - b.s_m >= rules.radius_chord_m);
+                if reaches && window.len() >= 3 {
+                    radius = radius.min(fitted_radius_m(&window));
                 }
             }
             Subsection {
@@ -339,5 +401,75 @@ mod tests {
         let radius = subs[0].curve_radius_m.expect("curved");
         assert!((radius - 500.0).abs() / 500.0 < 0.02, "radius {radius}");
         assert!(circumradius_m((49.0, 8.0), (49.0, 8.001), (49.0, 8.002)).is_infinite());
+    }
+
+    /// Points (lat, lon) at arc length `s` along a curve whose heading at `s` is `heading(s)`,
+    /// integrated in a local plane at 49° N, every `step` metres.
+    fn along(
+        length: f64,
+        step: f64,
+        heading: impl Fn(f64) -> f64,
+        noise: impl Fn(usize) -> (f64, f64),
+    ) -> Vec<(f64, f64)> {
+        let (m_lat, m_lon) = (111_132.0, 111_320.0 * 49f64.to_radians().cos());
+        let (mut x, mut y, mut out) = (0.0, 0.0, Vec::new());
+        let n = (length / step) as usize;
+        for k in 0..=n {
+            let (dx, dy) = noise(k);
+            out.push((49.0 + (y + dy) / m_lat, 8.0 + (x + dx) / m_lon));
+            // Midpoint rule on the heading over the step.
+            let h = heading((k as f64 + 0.5) * step);
+            x += step * h.cos();
+            y += step * h.sin();
+        }
+        out
+    }
+
+    #[test]
+    fn a_fitted_circle_gives_the_radius_of_a_real_circle() {
+        for r in [190.0, 500.0, 1200.0] {
+            let pts = along(120.0, 10.0, |s| s / r, |_| (0.0, 0.0));
+            let fit = fitted_radius_m(&pts);
+            assert!((fit - r).abs() / r < 0.002, "{r} m: fitted {fit} m");
+        }
+        let straight = along(120.0, 10.0, |_| 0.3, |_| (0.0, 0.0));
+        assert!(fitted_radius_m(&straight) > 1e5, "a straight line is straight");
+    }
+
+    /// OSM geometry carries noise of a metre or so: over a window of points the fit stays near
+    /// the true radius where three points 60 m apart do not.
+    #[test]
+    fn on_noisy_geometry_the_fit_beats_three_points() {
+        let r = 500.0;
+        // Deterministic ±0.6 m noise across the track.
+        let noise = |k: usize| {
+            let u = ((k as f64 * 12.9898).sin() * 43758.5453).fract() - 0.5;
+            (0.0, 1.2 * u)
+        };
+        let (mut fit_err, mut three_err) = (Vec::new(), Vec::new());
+        for start in 0..20 {
+            let pts = along(120.0, 5.0, |s| (s + start as f64 * 7.0) / r, |k| noise(k + 31 * start));
+            fit_err.push((fitted_radius_m(&pts) - r).abs() / r);
+            let (a, b, c) = (pts[0], pts[pts.len() / 2], pts[pts.len() - 1]);
+            three_err.push((circumradius_m(a, b, c) - r).abs() / r);
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        assert!(mean(&fit_err) < mean(&three_err), "fit {:.3}, three points {:.3}", mean(&fit_err), mean(&three_err));
+        assert!(mean(&fit_err) < 0.15, "fit error {:.3}", mean(&fit_err));
+    }
+
+    /// A clothoid (curvature rising linearly to 1/300 m over 300 m): the fit over a ±60 m
+    /// window follows the local radius, as the closed form 300 m · 300 m / s says.
+    #[test]
+    fn on_a_clothoid_the_fit_follows_the_local_radius() {
+        let (l, r_end) = (300.0, 300.0);
+        let pts = along(l, 5.0, |s| s * s / (2.0 * r_end * l), |_| (0.0, 0.0));
+        for centre in [150.0, 200.0, 240.0] {
+            let k = (centre / 5.0) as usize;
+            let window = &pts[k - 12..=k + 12];
+            let local = r_end * l / centre;
+            let fit = fitted_radius_m(window);
+            assert!((fit - local).abs() / local < 0.03, "at {centre} m: fitted {fit} m, local {local} m");
+        }
     }
 }
