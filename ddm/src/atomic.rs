@@ -16,13 +16,28 @@ static COUNTER: AtomicU64 = AtomicU64::new(0);
 pub const FOREIGN_STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
 
 /// This machine's name, as the kernel states it (a pod's own), else `HOSTNAME`, else "host".
-fn host() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .map(|h| h.trim().replace(['~', '/'], "_"))
-        .filter(|h| !h.is_empty())
-        .unwrap_or_else(|| "host".into())
+/// Read once per process: every temporary file and lock names it.
+fn host() -> &'static str {
+    static HOST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    HOST.get_or_init(|| {
+        std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .map(|h| h.trim().replace(['~', '/'], "_"))
+            .filter(|h| !h.is_empty())
+            .unwrap_or_else(|| "host".into())
+    })
+}
+
+/// Whether the writer `(host, pid)` of a file last modified `modified` is gone: on this
+/// machine, its process no longer runs (never judged without `/proc`); on another, the file
+/// is older than [`FOREIGN_STALE_AFTER`] (its processes cannot be seen from here).
+fn left_behind(writer_host: &str, pid: u32, modified: Option<std::time::SystemTime>) -> bool {
+    if writer_host == host() {
+        pid != std::process::id() && Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        modified.and_then(|t| t.elapsed().ok()).is_some_and(|age| age > FOREIGN_STALE_AFTER)
+    }
 }
 
 /// A temporary name unique to this writer: `<host>~<pid>~<n>~<name>.tmp`.
@@ -71,7 +86,6 @@ fn commit(tmp: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// machines' old files are removed.
 pub fn clean_stale(tmp_dir: &Path) -> usize {
     let Ok(entries) = std::fs::read_dir(tmp_dir) else { return 0 };
-    let (me, procfs) = (host(), Path::new("/proc/self").exists());
     let mut removed = 0;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
@@ -81,16 +95,8 @@ pub fn clean_stale(tmp_dir: &Path) -> usize {
         if !rest.ends_with(".tmp") {
             continue;
         }
-        let stale = if writer_host == me {
-            procfs && pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists()
-        } else {
-            e.metadata()
-                .and_then(|m| m.modified())
-                .ok()
-                .and_then(|t| t.elapsed().ok())
-                .is_some_and(|age| age > FOREIGN_STALE_AFTER)
-        };
-        if stale && std::fs::remove_file(e.path()).is_ok() {
+        let modified = e.metadata().and_then(|m| m.modified()).ok();
+        if left_behind(writer_host, pid, modified) && std::fs::remove_file(e.path()).is_ok() {
             removed += 1;
         }
     }
@@ -139,13 +145,7 @@ pub fn lock(path: &Path) -> std::io::Result<Result<Lock, Holder>> {
                     pid: pid.trim().parse().unwrap_or(0),
                     since: std::fs::metadata(path).and_then(|m| m.modified()).ok(),
                 };
-                let age = holder.since.and_then(|t| t.elapsed().ok());
-                let left_behind = if holder.host == host() {
-                    Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{}", holder.pid)).exists()
-                } else {
-                    age.is_some_and(|a| a > FOREIGN_STALE_AFTER)
-                };
-                if !left_behind {
+                if !left_behind(&holder.host, holder.pid, holder.since) {
                     return Ok(Err(holder));
                 }
                 let _ = std::fs::remove_file(path);
@@ -188,7 +188,7 @@ mod tests {
         let path = dir.join("t.lock");
         let held = lock(&path).unwrap().expect("free");
         let holder = lock(&path).unwrap().expect_err("held by this process");
-        assert_eq!((holder.host, holder.pid), (host(), std::process::id()));
+        assert_eq!((holder.host, holder.pid), (host().to_string(), std::process::id()));
         drop(held);
         assert!(!path.exists(), "released when dropped");
         std::fs::write(&path, format!("{}~4194305", host())).unwrap();

@@ -164,9 +164,17 @@ pub struct TrackError {
 /// never empty, never "." or "..", never a separator.
 pub fn is_path_safe_id(id: &str) -> bool {
     let mut chars = id.chars();
-    id.len() <= 128
-        && chars.next().is_some_and(|c| c.is_ascii_alphanumeric())
-        && chars.all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+    id.len() <= 128 && chars.next().is_some_and(|c| c.is_ascii_alphanumeric()) && chars.all(is_path_safe_char)
+}
+
+fn is_path_safe_char(c: char) -> bool {
+    c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-')
+}
+
+/// `text` with every character an id may not hold replaced by '-' (for ids made from
+/// others' names, such as GTFS route ids).
+pub fn path_safe(text: &str) -> String {
+    text.chars().map(|c| if is_path_safe_char(c) { c } else { '-' }).collect()
 }
 
 /// The admissible range of a number in a track file.

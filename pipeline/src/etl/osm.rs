@@ -323,12 +323,10 @@ impl Keep<'_> {
 pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwork> {
     let keep = Keep { filter, kinds: filter.kinds.iter().map(String::as_str).collect() };
     let format = detect_format(path)?;
-    let (pass1, nodes) = match format {
+    let (pass1, nodes, missing_nodes) = match format {
         OsmFormat::Pbf => read_pbf(path, &keep)?,
         _ => read_xml(path, format, &keep)?,
     };
-    let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
-    let missing_nodes = wanted.iter().filter(|n| !nodes.contains_key(n)).count();
     let mut net = RailNetwork {
         ways: pass1.ways,
         stops: pass1.stops,
@@ -351,7 +349,15 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
     Ok(net)
 }
 
-fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<(Pass1, HashMap<i64, (f64, f64)>)> {
+/// What a reader hands back: the first pass, the wanted nodes' coordinates, and how many
+/// wanted nodes the extract lacks.
+type Read = (Pass1, HashMap<i64, (f64, f64)>, usize);
+
+fn missing(wanted: &HashSet<i64>, nodes: &HashMap<i64, (f64, f64)>) -> usize {
+    wanted.iter().filter(|n| !nodes.contains_key(n)).count()
+}
+
+fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<Read> {
     let open = || ElementReader::from_path(path).with_context(|| format!("osm: opening {}", path.display()));
     let kinds = &keep.kinds;
     let pass1 = open()?
@@ -417,7 +423,8 @@ fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<(Pass1, HashMap<i64, (f6
         .with_context(|| format!("osm: decoding nodes of {}", path.display()))?;
     let mut nodes = HashMap::with_capacity(found.len());
     nodes.extend(found);
-    Ok((pass1, nodes))
+    let missing_nodes = missing(&wanted, &nodes);
+    Ok((pass1, nodes, missing_nodes))
 }
 
 /// The decompressed text of an OSM XML file.
@@ -437,7 +444,7 @@ fn xml_source(path: &Path, format: OsmFormat) -> anyhow::Result<Box<dyn std::io:
 
 /// OSM XML, streamed twice: the first pass keeps what `keep` keeps, the second the
 /// coordinates of the nodes the kept ways use.
-fn read_xml(path: &Path, format: OsmFormat, keep: &Keep) -> anyhow::Result<(Pass1, HashMap<i64, (f64, f64)>)> {
+fn read_xml(path: &Path, format: OsmFormat, keep: &Keep) -> anyhow::Result<Read> {
     let mut pass1 = Pass1::default();
     scan_xml(path, format, |e| match e {
         XmlElement::Node { id, lat, lon, tags } => {
@@ -457,7 +464,8 @@ fn read_xml(path: &Path, format: OsmFormat, keep: &Keep) -> anyhow::Result<(Pass
             nodes.insert(id, (lat, lon));
         }
     })?;
-    Ok((pass1, nodes))
+    let missing_nodes = missing(&wanted, &nodes);
+    Ok((pass1, nodes, missing_nodes))
 }
 
 enum XmlElement {

@@ -288,13 +288,7 @@ fn plan_pattern(
     let first_last = (name_of(0), name_of(p.stations.len() - 1));
     Some(LinePlan {
         // Track ids name folders: everything but letters, digits, '.', '_' and '-' becomes '-'.
-        id: format!(
-            "gtfs-{}-{n}",
-            p.route_id
-                .chars()
-                .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') { c } else { '-' })
-                .collect::<String>()
-        ),
+        id: format!("gtfs-{}-{n}", ddm::track::path_safe(&p.route_id)),
         name: format!("{line}: {} => {}", first_last.0, first_last.1),
         line,
         source: PlanSource::Gtfs { feed: feed_name.to_string(), route_id: p.route_id.clone(), trips: p.trips },
