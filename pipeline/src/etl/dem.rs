@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
-use super::graph::haversine_m;
+use super::geom::{cumulative_m, point_along};
 
 /// One raster: north-up, WGS 84. Its pixels are read on first use, so a region of many tiles
 /// holds in memory only those its tracks touch, and opening costs no pixel reads.
@@ -219,20 +219,12 @@ impl Dem {
         if path.len() < 2 {
             bail!("dem: a path needs two points");
         }
-        // Cumulative distance along the polyline.
-        let mut cum = vec![0.0];
-        for w in path.windows(2) {
-            cum.push(cum.last().unwrap() + haversine_m(w[0], w[1]));
-        }
+        // Distance along the polyline; samples on the great circle between its points.
+        let cum = cumulative_m(path);
         let length = *cum.last().unwrap();
         let n = (length / max_step_m).ceil().max(1.0) as usize;
         let step = length / n as f64;
-        let point_at = |s: f64| {
-            let i = cum.partition_point(|&c| c <= s).clamp(1, path.len() - 1);
-            let seg = cum[i] - cum[i - 1];
-            let f = if seg > 0.0 { (s - cum[i - 1]) / seg } else { 0.0 };
-            (path[i - 1].0 + f * (path[i].0 - path[i - 1].0), path[i - 1].1 + f * (path[i].1 - path[i - 1].1))
-        };
+        let point_at = |s: f64| point_along(path, &cum, s);
         let s_m: Vec<f64> = (0..=n).map(|k| k as f64 * step).collect();
         let mut z: Vec<Option<f64>> = Vec::with_capacity(n + 1);
         for &s in &s_m {

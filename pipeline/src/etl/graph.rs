@@ -9,6 +9,7 @@
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
 
+use super::geom::{PointIndex, bearing_deg, distance_m};
 use super::osm::RailNetwork;
 
 /// Routing settings.
@@ -56,15 +57,8 @@ pub struct TrackGraph {
     /// the states of the router, built once with the graph.
     directed: Vec<(usize, Edge)>,
     directed_out: Vec<Vec<usize>>,
-    /// Nodes per grid cell of [`CELL_DEG`], for nearest-node queries.
-    grid: HashMap<(i32, i32), Vec<usize>>,
-}
-
-/// Grid cell size of the node index, degrees (≈ 220 m of latitude).
-const CELL_DEG: f64 = 0.002;
-
-fn cell_of(p: (f64, f64)) -> (i32, i32) {
-    ((p.0 / CELL_DEG).floor() as i32, (p.1 / CELL_DEG).floor() as i32)
+    /// The nodes in an R-tree, for nearest-node queries.
+    nodes: PointIndex,
 }
 
 /// Dijkstra labels over the directed edges, kept per thread between searches (12 bytes a
@@ -128,22 +122,6 @@ pub struct Route {
     pub reversals: usize,
 }
 
-const EARTH_M: f64 = 6_371_008.8;
-
-pub fn haversine_m(a: (f64, f64), b: (f64, f64)) -> f64 {
-    let (la1, lo1, la2, lo2) = (a.0.to_radians(), a.1.to_radians(), b.0.to_radians(), b.1.to_radians());
-    let h = ((la2 - la1) / 2.0).sin().powi(2) + la1.cos() * la2.cos() * ((lo2 - lo1) / 2.0).sin().powi(2);
-    2.0 * EARTH_M * h.sqrt().asin()
-}
-
-/// Initial bearing from `a` to `b`, degrees.
-fn bearing_deg(a: (f64, f64), b: (f64, f64)) -> f64 {
-    let (la1, la2, dlo) = (a.0.to_radians(), b.0.to_radians(), (b.1 - a.1).to_radians());
-    let y = dlo.sin() * la2.cos();
-    let x = la1.cos() * la2.sin() - la1.sin() * la2.cos() * dlo.cos();
-    y.atan2(x).to_degrees()
-}
-
 fn angle_between(b1: f64, b2: f64) -> f64 {
     let d = (b2 - b1).rem_euclid(360.0);
     d.min(360.0 - d)
@@ -159,7 +137,7 @@ impl TrackGraph {
             index: HashMap::new(),
             directed: vec![],
             directed_out: vec![],
-            grid: HashMap::new(),
+            nodes: PointIndex::new([]),
         };
         let id_of = |g: &mut TrackGraph, osm: i64| -> Option<usize> {
             if let Some(&i) = g.index.get(&osm) {
@@ -181,15 +159,13 @@ impl TrackGraph {
                 if let (Some(a), Some(b)) = (pair[0], pair[1])
                     && a != b
                 {
-                    let len = haversine_m(g.coords[a], g.coords[b]);
+                    let len = distance_m(g.coords[a], g.coords[b]);
                     g.out[a].push(Edge { to: b, length_m: len, way: w, forward: true });
                     g.out[b].push(Edge { to: a, length_m: len, way: w, forward: false });
                 }
             }
         }
-        for (i, &c) in g.coords.iter().enumerate() {
-            g.grid.entry(cell_of(c)).or_default().push(i);
-        }
+        g.nodes = PointIndex::new(g.coords.iter().copied());
         let stations: Vec<(f64, f64)> = net
             .stops
             .iter()
@@ -219,24 +195,9 @@ impl TrackGraph {
         self.index.get(&osm_id).copied()
     }
 
-    /// Every node within `radius_m` of `point`, with its distance (grid lookup).
+    /// Every node within `radius_m` of `point`, with its distance, nearest first.
     fn within(&self, point: (f64, f64), radius_m: f64) -> Vec<(usize, f64)> {
-        let dlat = radius_m / 111_000.0;
-        let dlon = dlat / point.0.to_radians().cos().max(0.01);
-        let (lo, hi) = (cell_of((point.0 - dlat, point.1 - dlon)), cell_of((point.0 + dlat, point.1 + dlon)));
-        let mut out = Vec::new();
-        for a in lo.0..=hi.0 {
-            for b in lo.1..=hi.1 {
-                for &i in self.grid.get(&(a, b)).map_or(&[][..], Vec::as_slice) {
-                    let d = haversine_m(point, self.coords[i]);
-                    if d <= radius_m {
-                        out.push((i, d));
-                    }
-                }
-            }
-        }
-        out.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
-        out
+        self.nodes.within(point, radius_m)
     }
 
     /// The graph node nearest to `point` within `radius_m`.
@@ -269,7 +230,7 @@ impl TrackGraph {
     /// A point `probe_m` along the track from `from` through `next`, following the way
     /// straight on (the neighbour the way continues to), for measuring direction.
     fn probe(&self, from: usize, next: usize, way: usize, probe_m: f64) -> (f64, f64) {
-        let (mut prev, mut cur, mut travelled) = (from, next, haversine_m(self.coords[from], self.coords[next]));
+        let (mut prev, mut cur, mut travelled) = (from, next, distance_m(self.coords[from], self.coords[next]));
         while travelled < probe_m {
             let Some(e) = self.out[cur].iter().find(|e| e.way == way && e.to != prev) else { break };
             travelled += e.length_m;
@@ -466,9 +427,9 @@ mod tests {
         assert_eq!(r.nodes.iter().map(|&i| g.osm_ids[i]).collect::<Vec<_>>(), vec![1, 2, 4, 5]);
         assert_eq!(r.reversals, 0);
         assert_eq!(r.forward, [true, true, true, true], "1→2 on way 10, 2→4→5 on way 11: all along");
-        let straight: f64 = haversine_m((49.0, 8.0), (49.0, 8.01))
-            + haversine_m((49.0, 8.01), (49.0003, 8.0125))
-            + haversine_m((49.0003, 8.0125), (49.002, 8.03));
+        let straight: f64 = distance_m((49.0, 8.0), (49.0, 8.01))
+            + distance_m((49.0, 8.01), (49.0003, 8.0125))
+            + distance_m((49.0003, 8.0125), (49.002, 8.03));
         assert!((r.length_m - straight).abs() < 1e-6);
         // A search bounded below the route's cost gives up; above it, finds the same route,
         // also on a second search from the same thread (the scratch labels were reset).
@@ -507,11 +468,11 @@ mod tests {
                 let (Some(a), Some(b)) = (coord(pair[0]), coord(pair[1])) else { continue };
                 let (Some(na), Some(nb)) = (g.nearest(a, 150.0), g.nearest(b, 150.0)) else { continue };
                 // Two members of one station (platform and stop position) are no stop pair.
-                if na == nb || haversine_m(a, b) < 300.0 {
+                if na == nb || distance_m(a, b) < 300.0 {
                     continue;
                 }
                 if let Some(route) = g.route(na, nb, &rules) {
-                    let direct = haversine_m(a, b);
+                    let direct = distance_m(a, b);
                     let detour = route.length_m / direct.max(1.0);
                     println!(
                         "{:?}: {:.0} m routed over {direct:.0} m direct ({detour:.2}), {} reversals",

@@ -9,7 +9,8 @@ use std::collections::HashMap;
 
 use serde::Serialize;
 
-use super::graph::{TrackGraph, haversine_m};
+use super::geom::distance_m;
+use super::graph::TrackGraph;
 use super::gtfs::{GtfsRail, StopPattern};
 use super::osm::{RailNetwork, Stop, TrainRoute};
 use super::region::Region;
@@ -326,7 +327,7 @@ pub fn from_osm(
             continue;
         }
         if let Some(Some(last)) = calls.last()
-            && haversine_m((last.lat_deg, last.lon_deg), (stop.lat_deg, stop.lon_deg)) < SAME_STATION_M
+            && distance_m((last.lat_deg, last.lon_deg), (stop.lat_deg, stop.lon_deg)) < SAME_STATION_M
         {
             continue; // the platform and the stop position of one station
         }

@@ -8,7 +8,7 @@
 use ddm::track::{Subsection, SupplyType};
 
 use super::dem::Profile;
-use super::graph::haversine_m;
+use super::geom::local_xy;
 
 /// One point of the routed path, with the attributes of the track that leaves it.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,11 +44,8 @@ impl Default for SectionRules {
 #[cfg(test)]
 /// Radius of the circle through three points (planar, metres around the middle point).
 pub fn circumradius_m(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
-    let m_per_deg_lat = 111_132.0;
-    let m_per_deg_lon = 111_320.0 * b.0.to_radians().cos();
-    let xy = |p: (f64, f64)| ((p.1 - b.1) * m_per_deg_lon, (p.0 - b.0) * m_per_deg_lat);
-    let (ax, ay) = xy(a);
-    let (cx, cy) = xy(c);
+    let (ax, ay) = local_xy(b, a);
+    let (cx, cy) = local_xy(b, c);
     let (ab, bc, ca) =
         ((ax * ax + ay * ay).sqrt(), (cx * cx + cy * cy).sqrt(), ((ax - cx).powi(2) + (ay - cy).powi(2)).sqrt());
     let cross = (ax * cy - ay * cx).abs();
@@ -66,10 +63,7 @@ pub fn fitted_radius_m(points: &[(f64, f64)]) -> f64 {
         return f64::INFINITY;
     }
     let mid = points[points.len() / 2];
-    let m_per_deg_lat = 111_132.0;
-    let m_per_deg_lon = 111_320.0 * mid.0.to_radians().cos();
-    let xy: Vec<(f64, f64)> =
-        points.iter().map(|p| ((p.1 - mid.1) * m_per_deg_lon, (p.0 - mid.0) * m_per_deg_lat)).collect();
+    let xy: Vec<(f64, f64)> = points.iter().map(|&p| local_xy(mid, p)).collect();
     let (first, last) = (xy[0], xy[xy.len() - 1]);
     let chord = ((last.0 - first.0).powi(2) + (last.1 - first.1).powi(2)).sqrt();
     if chord < 1e-6 {
@@ -296,17 +290,9 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
         .collect()
 }
 
-/// Cumulative distances for a polyline, for building [`PathPoint`]s.
-pub fn cumulative_m(points: &[(f64, f64)]) -> Vec<f64> {
-    let mut c = vec![0.0];
-    for w in points.windows(2) {
-        c.push(c.last().unwrap() + haversine_m(w[0], w[1]));
-    }
-    c
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::geom::{distance_m, from_local_xy, point_between};
     use super::*;
 
     fn point(s: f64, kmh: f64, supply: SupplyType) -> PathPoint {
@@ -382,41 +368,38 @@ mod tests {
         // Points on a 500 m circle.
         let r = 500.0;
         let (lat0, lon0) = (49.0f64, 8.0f64);
-        let m_lat = 111_132.0;
-        let m_lon = 111_320.0 * lat0.to_radians().cos();
         let pts: Vec<PathPoint> = (0..=40)
             .map(|k| {
                 let a = k as f64 * 0.02;
-                let (x, y) = (r * a.sin(), r * (1.0 - a.cos()));
-                PathPoint {
-                    s_m: r * a,
-                    lat_deg: lat0 + y / m_lat,
-                    lon_deg: lon0 + x / m_lon,
-                    ..point(0.0, 100.0, SupplyType::None)
-                }
+                let (lat_deg, lon_deg) = from_local_xy((lat0, lon0), (r * a.sin(), r * (1.0 - a.cos())));
+                PathPoint { s_m: r * a, lat_deg, lon_deg, ..point(0.0, 100.0, SupplyType::None) }
             })
             .collect();
         let len = pts.last().unwrap().s_m;
         let subs = subsections(&pts, &profile(len, |_| 100.0), &SectionRules::default());
         let radius = subs[0].curve_radius_m.expect("curved");
         assert!((radius - 500.0).abs() / 500.0 < 0.02, "radius {radius}");
-        assert!(circumradius_m((49.0, 8.0), (49.0, 8.001), (49.0, 8.002)).is_infinite());
+        // Three points on a great circle: straight. (A parallel is not: at 49° N it curves
+        // with the radius R / tan 49° ≈ 5,538 km.)
+        let (a, c) = ((49.0, 8.0), (49.0, 8.002));
+        assert!(circumradius_m(a, point_between(a, c, distance_m(a, c) / 2.0), c) > 1e8);
+        let parallel = circumradius_m(a, (49.0, 8.001), c);
+        assert!((parallel / (6_371_008.8 / 49f64.to_radians().tan()) - 1.0).abs() < 0.01, "{parallel}");
     }
 
     /// Points (lat, lon) at arc length `s` along a curve whose heading at `s` is `heading(s)`,
-    /// integrated in a local plane at 49° N, every `step` metres.
+    /// integrated in the local plane at (49° N, 8° E), every `step` metres.
     fn along(
         length: f64,
         step: f64,
         heading: impl Fn(f64) -> f64,
         noise: impl Fn(usize) -> (f64, f64),
     ) -> Vec<(f64, f64)> {
-        let (m_lat, m_lon) = (111_132.0, 111_320.0 * 49f64.to_radians().cos());
         let (mut x, mut y, mut out) = (0.0, 0.0, Vec::new());
         let n = (length / step) as usize;
         for k in 0..=n {
             let (dx, dy) = noise(k);
-            out.push((49.0 + (y + dy) / m_lat, 8.0 + (x + dx) / m_lon));
+            out.push(from_local_xy((49.0, 8.0), (x + dx, y + dy)));
             // Midpoint rule on the heading over the step.
             let h = heading((k as f64 + 0.5) * step);
             x += step * h.cos();

@@ -11,7 +11,7 @@ use std::path::Path;
 use anyhow::{Context, bail};
 use serde::Serialize;
 
-use super::graph::haversine_m;
+use super::geom::{PointIndex, distance_m};
 
 /// One station of the DB list.
 #[derive(Debug, Clone, PartialEq)]
@@ -153,55 +153,32 @@ impl Place for DbStation {
     }
 }
 
-/// Places on a grid of ~1 km cells, for matching by name and distance.
+/// Places in an R-tree, for matching by name and distance.
 pub struct PlaceIndex<P: Place> {
     places: Vec<P>,
-    grid: HashMap<(i32, i32), Vec<usize>>,
+    at: PointIndex,
     by_eva: HashMap<String, usize>,
-}
-
-const CELL_DEG: f64 = 0.01;
-
-fn cell(p: (f64, f64)) -> (i32, i32) {
-    ((p.0 / CELL_DEG).floor() as i32, (p.1 / CELL_DEG).floor() as i32)
 }
 
 impl<P: Place> PlaceIndex<P> {
     pub fn new(places: Vec<P>) -> PlaceIndex<P> {
-        let mut grid: HashMap<(i32, i32), Vec<usize>> = HashMap::new();
         let mut by_eva = HashMap::new();
         for (i, p) in places.iter().enumerate() {
-            let pos = p.position();
-            if pos.0.is_finite() && pos.1.is_finite() {
-                grid.entry(cell(pos)).or_default().push(i);
-            }
             if let Some(e) = p.eva() {
                 by_eva.entry(e.to_string()).or_insert(i);
             }
         }
-        PlaceIndex { places, grid, by_eva }
+        let at = PointIndex::new(places.iter().map(Place::position));
+        PlaceIndex { places, at, by_eva }
     }
 
     pub fn get(&self, i: usize) -> &P {
         &self.places[i]
     }
 
-    /// Cells around `position` covering `radius_m` (≤ 1.1 km, up to 54° N).
-    fn around(&self, position: (f64, f64)) -> impl Iterator<Item = usize> + '_ {
-        let c = cell(position);
-        // ±1 cell of 0.01° lat is ≥ 1.1 km; ±2 cells of 0.01° lon ≥ 1.3 km at 54° N.
-        (c.0 - 1..=c.0 + 1)
-            .flat_map(move |a| (c.1 - 2..=c.1 + 2).map(move |b| (a, b)))
-            .flat_map(|k| self.grid.get(&k).map_or(&[][..], Vec::as_slice).iter().copied())
-    }
-
     /// The nearest place within `radius_m` (at most [`MATCH_RADIUS_M`]).
     pub fn nearest(&self, position: (f64, f64), radius_m: f64) -> Option<usize> {
-        self.around(position)
-            .map(|i| (i, haversine_m(position, self.places[i].position())))
-            .filter(|&(_, d)| d <= radius_m.min(MATCH_RADIUS_M))
-            .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
-            .map(|(i, _)| i)
+        self.at.nearest(position, radius_m.min(MATCH_RADIUS_M))
     }
 
     /// The best match for a station: by EVA number when it has one in the list, else the
@@ -209,18 +186,14 @@ impl<P: Place> PlaceIndex<P> {
     pub fn best(&self, name: &str, position: (f64, f64), eva: Option<&str>) -> Option<Match> {
         if let Some(&i) = eva.and_then(|e| self.by_eva.get(e)) {
             let p = self.places[i].position();
-            let d = if p.0.is_finite() { haversine_m(position, p) } else { f64::NAN };
+            let d = if p.0.is_finite() { distance_m(position, p) } else { f64::NAN };
             return Some(Match { index: i, score: 1.0, distance_m: d, by: MatchedBy::Id });
         }
         if !position.0.is_finite() || !position.1.is_finite() {
             return None;
         }
         let mut best: Option<Match> = None;
-        for i in self.around(position) {
-            let d = haversine_m(position, self.places[i].position());
-            if d > MATCH_RADIUS_M {
-                continue;
-            }
+        for (i, d) in self.at.within(position, MATCH_RADIUS_M) {
             let score = match_score(name, self.places[i].name(), d);
             let better = match &best {
                 None => true,
@@ -275,11 +248,11 @@ mod tests {
             let pos: (f64, f64) = (r[4].parse().unwrap(), r[5].parse().unwrap());
             // Spelt the HAFAS way, 150 m off.
             let hafas = name.replace(" Hbf", "Hbf").replace(" (", "(");
-            let off = (pos.0 + 150.0 / 111_000.0, pos.1);
+            let off = super::super::geom::from_local_xy(pos, (0.0, 150.0));
             let m = index.best(&hafas, off, None).unwrap_or_else(|| panic!("{name} not matched"));
             let found = index.get(m.index);
             assert_eq!((found.eva.as_str(), found.ds100.as_deref()), (eva, Some(ds100)), "{name}");
-            assert!((m.distance_m - 150.0).abs() < 1.0 && m.score > 0.5 && m.by == MatchedBy::NameAndDistance);
+            assert!((m.distance_m - 150.0).abs() < 1e-6 && m.score > 0.5 && m.by == MatchedBy::NameAndDistance);
             let by_id = index.best("anything", (0.0, 0.0), Some(eva)).unwrap();
             assert_eq!((by_id.index, by_id.score, by_id.by), (m.index, 1.0, MatchedBy::Id));
             n += 1;

@@ -17,7 +17,8 @@ use serde::Serialize;
 
 use super::dem::{Dem, ProfileRules};
 use super::fetch::Fetcher;
-use super::graph::{Candidate, Route, RouteRules, TrackGraph, haversine_m};
+use super::geom::distance_m;
+use super::graph::{Candidate, Route, RouteRules, TrackGraph};
 use super::osm::{RailNetwork, read_network};
 use super::plan::{LinePlan, Matcher, PlanSource, PlannedStop, STOP_TRACK_RADIUS_M, plan_region};
 use super::region::{Region, fetch};
@@ -389,7 +390,7 @@ fn route_calls(graph: &TrackGraph, cands: &[Vec<Candidate>], rules: &RouteRules)
     for i in 1..cands.len() {
         let targets: Vec<usize> = cands[i].iter().map(|c| c.node).collect();
         // No line runs more than thrice the straight distance (+ 10 km) between two stops [E].
-        let direct = haversine_m(graph.coords[cands[i - 1][0].node], graph.coords[cands[i][0].node]);
+        let direct = distance_m(graph.coords[cands[i - 1][0].node], graph.coords[cands[i][0].node]);
         let max_cost = 3.0 * direct + 10_000.0;
         let mut layer: Vec<Choice> = cands[i].iter().map(|_| Choice { cost: f64::INFINITY, back: None }).collect();
         for (k, prev) in layers[i - 1].iter().enumerate() {
@@ -555,7 +556,7 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
         if !stations.iter().any(|s| s.id == sb.id) {
             stations.push(sb.clone());
         }
-        let direct = haversine_m((from.lat_deg, from.lon_deg), (to.lat_deg, to.lon_deg)).max(1.0);
+        let direct = distance_m((from.lat_deg, from.lon_deg), (to.lat_deg, to.lon_deg)).max(1.0);
         pairs.push(PairReport {
             from: from.name.clone(),
             to: to.name.clone(),
@@ -665,7 +666,7 @@ fn plan_source_text(s: &PlanSource) -> String {
 fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<ddm::track::Subsection>, (f64, f64))> {
     // Path points with the attributes of the way leaving each node.
     let coords: Vec<(f64, f64)> = path.nodes.iter().map(|&n| inp.graph.coords[n]).collect();
-    let cum = super::section::cumulative_m(&coords);
+    let cum = super::geom::cumulative_m(&coords);
     let mut points = Vec::with_capacity(coords.len());
     let mut structures: Vec<(f64, f64)> = Vec::new();
     for (k, &(lat, lon)) in coords.iter().enumerate() {
@@ -827,7 +828,7 @@ mod tests {
         assert_eq!(cands[1].len(), 2);
         assert_eq!(g.osm_ids[cands[1][0].node], 215);
         let legs = route_calls(&g, &cands, &rules);
-        let direct = haversine_m(points[0], points[2]);
+        let direct = distance_m(points[0], points[2]);
         let length: f64 = legs.iter().map(|l| l.as_ref().unwrap().length_m).sum();
         assert!((length - direct).abs() < 0.001 * direct, "{length} m routed over {direct} m");
         assert!(legs.iter().all(|l| l.as_ref().unwrap().reversals == 0));
@@ -860,7 +861,7 @@ mod tests {
         let cands: Vec<Vec<Candidate>> = points.iter().map(|&p| g.candidates(p, 150.0, 4)).collect();
         let legs = route_calls(&g, &cands, &rules);
         assert!(legs[0].is_some() && legs[1].is_none() && legs[2].is_some());
-        let expect = haversine_m(points[2], points[3]);
+        let expect = distance_m(points[2], points[3]);
         assert!((legs[2].as_ref().unwrap().length_m - expect).abs() < 1e-6 * expect);
     }
 }
