@@ -51,6 +51,11 @@ pub struct Dem {
     tiles: Vec<Tile>,
 }
 
+/// Heights a real surface has, m: the Dead Sea shore lies at −430 m, Everest at 8,849 m. A
+/// pixel outside (SRTM's void −32,768, an int16 32,767 or −9,999 some rasters mark voids with
+/// instead of their NoData tag) is a void and filled like one.
+pub const ELEVATION_RANGE_M: (f64, f64) = (-500.0, 9000.0);
+
 /// What a profile is made of, and what had to be repaired.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
@@ -190,7 +195,9 @@ impl Dem {
             let data = t.pixels()?;
             let v = |x: usize, y: usize| {
                 let z = f64::from(data[y * t.width + x]);
-                if t.nodata.is_some_and(|nd| z == nd) || z <= -1000.0 { None } else { Some(z) }
+                let void =
+                    t.nodata.is_some_and(|nd| z == nd) || !(ELEVATION_RANGE_M.0..=ELEVATION_RANGE_M.1).contains(&z);
+                if void { None } else { Some(z) }
             };
             let corners = (v(x0, y0), v(x1, y0), v(x0, y1), v(x1, y1));
             let (Some(a), Some(b), Some(c), Some(d)) = corners else { return Ok(None) };
@@ -385,6 +392,31 @@ mod tests {
         let e =
             dem.profile(&[(50.5, 10.1), (50.6, 10.2)], &ProfileRules::default(), |_| false).unwrap_err().to_string();
         assert!(e.contains("do not cover the track") && e.contains("N47E010.hgt"), "{e}");
+    }
+
+    #[test]
+    fn heights_no_surface_has_are_voids_not_mountains() {
+        let Some(alps) = sample("dem/N47E010.hgt") else { return };
+        let mut bytes = std::fs::read(&alps).unwrap();
+        // Mark a 5 × 5 pixel block around (47.5 N, 10.5 E) with 32,767, the int16 maximum
+        // some rasters use for "no data" without saying so.
+        let n = 1201usize;
+        for r in 598..603 {
+            for c in 598..603 {
+                bytes[2 * (r * n + c)..2 * (r * n + c) + 2].copy_from_slice(&32767i16.to_be_bytes());
+            }
+        }
+        let dir = std::env::temp_dir().join(format!("torpa-dem-void-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let tile = dir.join("N47E010.hgt");
+        std::fs::write(&tile, &bytes).unwrap();
+        let dem = Dem::open(&[tile]).unwrap();
+        assert_eq!(dem.sample(47.5, 10.5).unwrap(), None);
+        let p = dem.profile(&[(47.5, 10.49), (47.5, 10.51)], &ProfileRules::default(), |_| false).unwrap();
+        assert!(p.voids_filled > 0);
+        let (lo, hi) = p.elevation_m.iter().fold((f64::MAX, f64::MIN), |(a, b), &z| (a.min(z), b.max(z)));
+        assert!(lo > 300.0 && hi < 4000.0, "{lo}..{hi} m");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -119,6 +119,14 @@ impl Fetcher {
     pub fn fetch(&self, source: &Source) -> anyhow::Result<(PathBuf, Outcome)> {
         if let Some(mirror) = &self.mirror {
             let path = mirror.join(&source.name);
+            if path.is_dir() {
+                bail!(
+                    "{}: {} in the mirror is a directory: expected the file itself (a {} file)",
+                    source.name,
+                    path.display(),
+                    path.extension().map_or("data".into(), |e| e.to_string_lossy().into_owned())
+                );
+            }
             if !path.is_file() {
                 return Err(NotFound(format!(
                     "{}: not in the mirror {} (offline: expected {})",
@@ -462,5 +470,10 @@ mod tests {
         assert_eq!((path, outcome), (mirror.join("osm/a.pbf"), Outcome::Mirror));
         let missing = Source { name: "osm/b.pbf".into(), ..source };
         assert!(f.fetch(&missing).unwrap_err().to_string().contains("not in the mirror"));
+        // A directory where the file should be is not "missing": it is the wrong thing.
+        std::fs::create_dir_all(mirror.join("osm/c.pbf")).unwrap();
+        let e = f.fetch(&Source { name: "osm/c.pbf".into(), ..missing }).unwrap_err();
+        assert!(e.downcast_ref::<NotFound>().is_none(), "{e}");
+        assert!(e.to_string().contains("is a directory: expected the file itself"), "{e}");
     }
 }

@@ -6,7 +6,7 @@
 //! Positions are `(lat, lon)` in degrees throughout the ETL (the order OSM, GTFS and the
 //! station list use); geo's points are `(x = lon, y = lat)`, and the conversion lives here only.
 
-use geo::{Bearing, Destination, Distance, Haversine, InterpolatePoint, Point};
+use geo::{Bearing, Distance, Haversine, InterpolatePoint, Point};
 use rstar::primitives::GeomWithData;
 use rstar::{AABB, RTree};
 
@@ -69,6 +69,7 @@ pub fn local_xy(origin: LatLon, p: LatLon) -> (f64, f64) {
 /// The inverse of [`local_xy`]: the position `xy` metres east and north of `origin`.
 #[cfg(test)]
 pub fn from_local_xy(origin: LatLon, xy: (f64, f64)) -> LatLon {
+    use geo::Destination;
     let d = xy.0.hypot(xy.1);
     if d == 0.0 {
         return origin;

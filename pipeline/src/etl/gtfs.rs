@@ -63,14 +63,26 @@ pub fn parse_time(t: &str) -> Option<u32> {
     (m < 60 && s < 60).then_some(h * 3600 + m * 60 + s)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
+fn median(mut v: Vec<u32>) -> f64 {
+    v.sort_unstable();
     match v.len() {
         0 => 0.0,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+        n if n % 2 == 1 => f64::from(v[n / 2]),
+        n => 0.5 * (f64::from(v[n / 2 - 1]) + f64::from(v[n / 2])),
     }
 }
+
+/// One call of a rail trip: its stop sequence, the station's number, arrival and departure
+/// ([`NO_TIME`] when the feed has none).
+#[derive(Debug, Clone, Copy)]
+struct Call {
+    seq: u32,
+    station: u32,
+    arr: u32,
+    dep: u32,
+}
+
+const NO_TIME: u32 = u32::MAX;
 
 struct Feed {
     archive: zip::ZipArchive<std::fs::File>,
@@ -88,6 +100,15 @@ impl Feed {
         file: &str,
         mut each: impl FnMut(&HashMap<String, usize>, &csv::StringRecord),
     ) -> anyhow::Result<()> {
+        self.table_lines(file, |_, h, r| each(h, r))
+    }
+
+    /// Stream a table: `each(line, header index, record)` per row, one record buffer reused.
+    fn table_lines(
+        &mut self,
+        file: &str,
+        mut each: impl FnMut(u64, &HashMap<String, usize>, &csv::StringRecord),
+    ) -> anyhow::Result<()> {
         let entry = self.archive.by_name(file).with_context(|| format!("{}: {file} is missing", self.name))?;
         let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(Box::new(entry) as Box<dyn Read>);
         let headers: HashMap<String, usize> = reader
@@ -97,11 +118,15 @@ impl Feed {
             .enumerate()
             .map(|(i, h)| (h.trim().trim_start_matches('\u{feff}').to_string(), i))
             .collect();
-        for (line, rec) in reader.records().enumerate() {
-            let rec = rec.with_context(|| format!("{}: {file}: line {}", self.name, line + 2))?;
-            each(&headers, &rec);
+        let mut rec = csv::StringRecord::new();
+        loop {
+            let line = reader.position().line();
+            match reader.read_record(&mut rec) {
+                Ok(true) => each(rec.position().map_or(line, |p| p.line()), &headers, &rec),
+                Ok(false) => return Ok(()),
+                Err(e) => return Err(anyhow::Error::new(e).context(format!("{}: {file}: line {line}", self.name))),
+            }
         }
-        Ok(())
     }
 }
 
@@ -146,12 +171,18 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
     }
     let rail_routes: HashMap<String, usize> = out.routes.iter().enumerate().map(|(i, r)| (r.id.clone(), i)).collect();
 
-    let mut trip_route: HashMap<String, String> = HashMap::new();
+    // Rail trips, each known by its position: stop_times rows then cost 16 bytes each, not a
+    // trip id and a stop id as strings (a country's feed has tens of millions of rows).
+    let mut trip_ix: HashMap<String, u32> = HashMap::new();
+    // The route of each trip.
+    let mut trips: Vec<usize> = Vec::new();
     feed.table("trips.txt", |h, r| {
         if let (Some(trip), Some(route)) = (field(h, r, "trip_id"), field(h, r, "route_id"))
-            && rail_routes.contains_key(route)
+            && let Some(&route) = rail_routes.get(route)
+            && !trip_ix.contains_key(trip)
         {
-            trip_route.insert(trip.to_string(), route.to_string());
+            trip_ix.insert(trip.to_string(), trips.len() as u32);
+            trips.push(route);
         }
     })?;
 
@@ -174,50 +205,89 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
         out.warnings.push(format!("{name}: {unnamed} stop(s) without a name, named by their id"));
     }
 
-    // stop_times: streamed; only rail trips are kept.
-    let mut calls: HashMap<String, Vec<(u32, String, Option<u32>, Option<u32>)>> = HashMap::new();
-    let mut rows = 0usize;
-    feed.table("stop_times.txt", |h, r| {
+    // stop_times: streamed; only rail trips are kept, stops by their station's number.
+    let mut station_ix: HashMap<String, u32> = HashMap::new();
+    let mut stations: Vec<String> = Vec::new();
+    let mut calls: Vec<Vec<Call>> = vec![Vec::new(); trips.len()];
+    let (mut rows, mut rail_rows, mut timed_rows) = (0usize, 0usize, 0usize);
+    let mut bad_times = 0usize;
+    let mut first_bad: Option<String> = None;
+    feed.table_lines("stop_times.txt", |line, h, r| {
         rows += 1;
-        let Some(trip) = field(h, r, "trip_id") else { return };
-        if !trip_route.contains_key(trip) {
-            return;
-        }
+        let Some(&trip) = field(h, r, "trip_id").and_then(|t| trip_ix.get(t)) else { return };
+        rail_rows += 1;
         let seq = field(h, r, "stop_sequence").and_then(|s| s.parse().ok()).unwrap_or(0);
-        let stop = field(h, r, "stop_id").unwrap_or_default().to_string();
-        let arr = field(h, r, "arrival_time").and_then(parse_time);
-        let dep = field(h, r, "departure_time").and_then(parse_time);
-        calls.entry(trip.to_string()).or_default().push((seq, stop, arr, dep));
+        let stop = field(h, r, "stop_id").unwrap_or_default();
+        let station = out.stops.get(stop).map_or(stop, |st| st.station.as_str());
+        let station = match station_ix.get(station) {
+            Some(&i) => i,
+            None => {
+                station_ix.insert(station.to_string(), stations.len() as u32);
+                stations.push(station.to_string());
+                stations.len() as u32 - 1
+            }
+        };
+        let mut time = |column: &str| {
+            let text = field(h, r, column)?;
+            let t = parse_time(text);
+            if t.is_none() {
+                bad_times += 1;
+                first_bad.get_or_insert_with(|| format!("line {line}, {column} \"{text}\""));
+            }
+            t
+        };
+        let (arr, dep) = (time("arrival_time"), time("departure_time"));
+        if arr.is_some() || dep.is_some() {
+            timed_rows += 1;
+        }
+        calls[trip as usize].push(Call { seq, station, arr: arr.unwrap_or(NO_TIME), dep: dep.unwrap_or(NO_TIME) });
     })?;
     if rows == 0 {
         bail!("gtfs: {name}: stop_times.txt has no rows");
     }
+    if rail_rows > 0 && timed_rows == 0 {
+        bail!(
+            "gtfs: {name}: stop_times.txt: none of the {rail_rows} rows of rail trips has a time \
+             (arrival_time or departure_time as H:MM:SS){}: every track time would be a guess — \
+             fix the feed, or leave it out of the region's [gtfs] to use minimum running time + 7 %",
+            first_bad.map(|b| format!("; first unreadable: {b}")).unwrap_or_default()
+        );
+    }
+    if let Some(b) = first_bad {
+        out.warnings.push(format!(
+            "{name}: stop_times.txt: {bad_times} time(s) of rail trips are not H:MM:SS (first: {b}); \
+             those calls have no time, pairs without one use minimum running time + 7 %"
+        ));
+    }
 
-    // Group trips by (route, station sequence).
-    type Samples = (usize, Vec<Vec<f64>>, Vec<Vec<f64>>);
+    // Group trips by (route, station sequence), in trip-id order.
+    type Samples = (usize, Vec<Vec<u32>>, Vec<Vec<u32>>);
     let mut groups: BTreeMap<(String, Vec<String>), Samples> = BTreeMap::new();
-    let mut trips: Vec<(&String, &mut Vec<(u32, String, Option<u32>, Option<u32>)>)> = calls.iter_mut().collect();
-    trips.sort_by(|a, b| a.0.cmp(b.0));
-    for (trip, c) in trips {
-        c.sort_by_key(|x| x.0);
-        let stations: Vec<String> =
-            c.iter().map(|(_, s, _, _)| out.stops.get(s).map_or(s.clone(), |st| st.station.clone())).collect();
-        let route = trip_route[trip].clone();
-        let n = stations.len();
-        let g =
-            groups.entry((route, stations)).or_insert_with(|| (0, vec![vec![]; n], vec![vec![]; n.saturating_sub(1)]));
+    let mut order: Vec<(&String, usize)> =
+        trip_ix.iter().map(|(id, &t)| (id, t as usize)).filter(|&(_, t)| !calls[t].is_empty()).collect();
+    order.sort_unstable();
+    let time = |t: u32| (t != NO_TIME).then_some(t);
+    for (_, t) in order {
+        // Taken out, so that a trip's calls are freed once they are samples.
+        let mut c = std::mem::take(&mut calls[t]);
+        c.sort_by_key(|x| x.seq);
+        let names: Vec<String> = c.iter().map(|x| stations[x.station as usize].clone()).collect();
+        let route = out.routes[trips[t]].id.clone();
+        let n = names.len();
+        let g = groups.entry((route, names)).or_insert_with(|| (0, vec![vec![]; n], vec![vec![]; n.saturating_sub(1)]));
         g.0 += 1;
-        for (i, (_, _, arr, dep)) in c.iter().enumerate() {
+        for i in 0..n {
+            let (arr, dep) = (time(c[i].arr), time(c[i].dep));
             if let (Some(a), Some(d)) = (arr, dep)
                 && i > 0
                 && i + 1 < n
             {
-                g.1[i].push(f64::from(d.saturating_sub(*a)));
+                g.1[i].push(d.saturating_sub(a));
             }
             if i + 1 < n
-                && let (Some(d), Some(a)) = (dep.or(*arr), c[i + 1].2.or(c[i + 1].3))
+                && let (Some(d), Some(a)) = (dep.or(arr), time(c[i + 1].arr).or(time(c[i + 1].dep)))
             {
-                g.2[i].push(f64::from(a.saturating_sub(d)));
+                g.2[i].push(a.saturating_sub(d));
             }
         }
     }
@@ -298,6 +368,56 @@ mod tests {
             for s in &p.stations {
                 assert!(feed.stops.get(s).is_none_or(|st| st.station == *s), "{s} is a platform");
             }
+        }
+    }
+
+    /// A feed of `files` (name, text) as a zip in a fresh folder.
+    fn feed_zip(tag: &str, files: &[(&str, &str)]) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("torpa-gtfs-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{tag}.zip"));
+        let mut z = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+        let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        for (name, text) in files {
+            z.start_file(*name, opts).unwrap();
+            std::io::Write::write_all(&mut z, text.as_bytes()).unwrap();
+        }
+        z.finish().unwrap();
+        path
+    }
+
+    #[test]
+    fn broken_times_are_named_and_a_feed_with_no_usable_time_is_refused() {
+        let base = [
+            ("agency.txt", "agency_id,agency_name\na,A\n"),
+            ("routes.txt", "route_id,agency_id,route_type\nr,a,2\nbus,a,3\n"),
+            ("trips.txt", "route_id,trip_id\nr,t1\nr,t2\nbus,b1\n"),
+            ("stops.txt", "stop_id,stop_name,stop_lat,stop_lon\nx,X,49,8\ny,Y,49.1,8\nz,Z,49.2,8\n"),
+        ];
+        // All of the rail trips' times broken (the bus has good ones: they do not count).
+        let all_bad = "trip_id,arrival_time,departure_time,stop_id,stop_sequence\n\
+                       t1,8:61:00,8:61:00,x,1\nt1,x,x,y,2\nt1,25h,25h,z,3\nb1,08:00:00,08:00:00,x,1\nb1,08:05:00,08:05:00,y,2\n";
+        let path = feed_zip("allbad", &[&base[..], &[("stop_times.txt", all_bad)]].concat());
+        let e = read_rail(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("allbad.zip")
+                && e.contains("none of the 3 rows of rail trips has a time")
+                && e.contains("line 2, arrival_time \"8:61:00\""),
+            "{e}"
+        );
+        // One broken time among good ones: a warning naming it; that call counts as having no
+        // arrival, so its departure (09:11) stands in: median of 600 and 660 s.
+        let one_bad = "trip_id,arrival_time,departure_time,stop_id,stop_sequence\n\
+                       t1,08:00:00,08:00:00,x,1\nt1,08:10:00,08:11:00,y,2\nt1,08:20:00,08:20:00,z,3\n\
+                       t2,09:00:00,09:00:00,x,1\nt2,9:1O:00,09:11:00,y,2\nt2,09:20:00,09:20:00,z,3\n";
+        let path = feed_zip("onebad", &[&base[..], &[("stop_times.txt", one_bad)]].concat());
+        let feed = read_rail(&path).unwrap();
+        let w = feed.warnings.join("; ");
+        assert!(w.contains("1 time(s) of rail trips are not H:MM:SS (first: line 6, arrival_time \"9:1O:00\")"), "{w}");
+        assert_eq!(feed.patterns.len(), 1);
+        assert_eq!(feed.patterns[0].running_s, vec![630.0, 540.0]);
+        for p in [path] {
+            std::fs::remove_dir_all(p.parent().unwrap()).unwrap();
         }
     }
 

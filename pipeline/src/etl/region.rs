@@ -94,13 +94,29 @@ pub struct Region {
     pub stations: Option<StationsSpec>,
 }
 
+/// The smallest width and height of a region's area, degrees (estimate: two stations of a
+/// line lie at least a few hundred metres apart).
+pub const MIN_EXTENT_DEG: f64 = 0.005;
+
 impl Region {
     pub fn load(path: &Path) -> anyhow::Result<Region> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         let r: Region = toml::from_str(&text).with_context(|| format!("region {}", path.display()))?;
         let [w, s, e, n] = r.bbox;
-        if !(w < e && s < n && (-180.0..=180.0).contains(&w) && (-90.0..=90.0).contains(&s)) {
+        let lon = -180.0..=180.0;
+        let lat = -90.0..=90.0;
+        if !(w < e && s < n && lon.contains(&w) && lon.contains(&e) && lat.contains(&s) && lat.contains(&n)) {
             bail!("region {}: bbox {:?} is not [west, south, east, north] in degrees", path.display(), r.bbox);
+        }
+        if e - w < MIN_EXTENT_DEG || n - s < MIN_EXTENT_DEG {
+            bail!(
+                "region {}: bbox {:?} spans {:.2e}° × {:.2e}°: expected at least {MIN_EXTENT_DEG}° each way \
+                 (≈ 350–550 m), the least that holds two stations of a line",
+                path.display(),
+                r.bbox,
+                e - w,
+                n - s
+            );
         }
         Ok(r)
     }
@@ -200,6 +216,19 @@ mod tests {
         .unwrap();
         let e = format!("{:#}", Region::load(&p).unwrap_err());
         assert!(e.contains("upside-down.toml") && e.contains("[west, south, east, north]"), "{e}");
+        for (bbox, what) in [
+            ("[0, 0, 1e-9, 1e-9]", "expected at least 0.005°"),
+            ("[11.2, 49.4, 191.0, 49.5]", "[west, south, east, north]"),
+            ("[11.2, 49.4, 11.3, 95.0]", "[west, south, east, north]"),
+        ] {
+            std::fs::write(
+                &p,
+                format!("name = \"x\"\nbbox = {bbox}\n[osm]\nsource = {{ name = \"a.pbf\" }}\n[dem]\n[gtfs]\n"),
+            )
+            .unwrap();
+            let e = format!("{:#}", Region::load(&p).unwrap_err());
+            assert!(e.contains(what), "{bbox}: {e}");
+        }
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
