@@ -1,9 +1,17 @@
 //! Atomic file output: never a half-written file under the final name.
 //!
 //! A temporary file is named for its writer (process id and a counter), so that two writers
-//! never share one. [`write_via`] keeps it in a separate folder that readers of the results
+//! never share one. [`Staged`] keeps it in a separate folder that readers of the results
 //! never scan (a dataset reader given `designs/` must not see a file a killed run left), and
-//! [`clean_stale`] removes what writers that are no longer running left there.
+//! [`clean_stale`] removes what writers that are no longer running left there. [`Staged`]
+//! writes a set of files that must appear together: all are written and flushed before the
+//! first is renamed into place, so a full disk or a failed write leaves none of them.
+//!
+//! Fault injection, for tests of kills and full disks: `TORPA_FAULT=abort:N` aborts the
+//! process (as `kill -9` would) at the N-th write point of the process, `TORPA_FAULT=enospc:N`
+//! fails it with "no space left on device". Write points, counted from 1: a temporary file
+//! written and flushed, a rename into place. `TORPA_FAULT=count` prints each point on
+//! standard error (`torpa-fault-point N`), to learn how many a run has.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -57,23 +65,157 @@ pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     commit(&hidden, path, bytes)
 }
 
-/// Write `bytes` to a temporary file in `tmp_dir` (on the same file system as `path`), flush
-/// it, then rename it to `path`.
-pub fn write_via(path: &Path, tmp_dir: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::create_dir_all(tmp_dir)?;
-    commit(&temporary(tmp_dir, path), path, bytes)
+/// What `TORPA_FAULT` asks for: abort or fail at write point N, or count the points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fault {
+    None,
+    Count,
+    Abort(u64),
+    NoSpace(u64),
 }
 
-fn commit(tmp: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+fn fault() -> Fault {
+    static FAULT: std::sync::OnceLock<Fault> = std::sync::OnceLock::new();
+    *FAULT.get_or_init(|| {
+        let Ok(v) = std::env::var("TORPA_FAULT") else { return Fault::None };
+        match v.split_once(':') {
+            _ if v == "count" => Fault::Count,
+            Some(("abort", n)) => n.parse().map_or(Fault::None, Fault::Abort),
+            Some(("enospc", n)) => n.parse().map_or(Fault::None, Fault::NoSpace),
+            _ => Fault::None,
+        }
+    })
+}
+
+/// One write point passed: counted, and the injected fault applied when it is this one.
+fn write_point() -> std::io::Result<()> {
+    static POINTS: AtomicU64 = AtomicU64::new(0);
+    let f = fault();
+    if f == Fault::None {
+        return Ok(());
+    }
+    let n = POINTS.fetch_add(1, Ordering::SeqCst) + 1;
+    match f {
+        Fault::Count => eprintln!("torpa-fault-point {n}"),
+        Fault::Abort(k) if k == n => std::process::abort(),
+        Fault::NoSpace(k) if k == n => return Err(std::io::Error::from_raw_os_error(28)),
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Write and flush `bytes` to `tmp` (removed again when that fails).
+fn write_temporary(tmp: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let result = (|| {
         let mut f = std::fs::File::create(tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(tmp, path)
+        write_point()
     })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(tmp);
+    }
+    result
+}
+
+fn rename(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    write_point()?;
+    std::fs::rename(tmp, path)
+}
+
+/// Files written to temporaries in one folder and renamed into place together by
+/// [`Staged::commit`], in the order they were added (put the one that marks the set complete
+/// last). Until then no final name or folder is touched; temporaries not committed are
+/// removed when the set is dropped.
+#[derive(Debug)]
+pub struct Staged {
+    tmp_dir: PathBuf,
+    files: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Staged {
+    pub fn new(tmp_dir: &Path) -> Staged {
+        Staged { tmp_dir: tmp_dir.to_path_buf(), files: Vec::new() }
+    }
+
+    /// Write `bytes` for `path` to a temporary file, flushed.
+    pub fn add(&mut self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        std::fs::create_dir_all(&self.tmp_dir)?;
+        let tmp = temporary(&self.tmp_dir, path);
+        write_temporary(&tmp, bytes)?;
+        self.files.push((tmp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// Rename every file into place (creating its folder). When a rename fails, the files
+    /// not yet renamed are removed, with the folders this commit created and left empty: the
+    /// last file, the one that marks the set complete, is then never in place.
+    pub fn commit(mut self) -> std::io::Result<()> {
+        let files = std::mem::take(&mut self.files);
+        let mut created: Vec<PathBuf> = Vec::new();
+        for (k, (tmp, path)) in files.iter().enumerate() {
+            let result = (|| {
+                let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) else { return rename(tmp, path) };
+                let missing: Vec<PathBuf> =
+                    dir.ancestors().take_while(|a| !a.exists()).map(Path::to_path_buf).collect();
+                std::fs::create_dir_all(dir)?;
+                created.extend(missing);
+                match rename(tmp, path) {
+                    // Another writer removed the folder it had emptied (see [`remove_with_empty_parents`])
+                    // between the two steps: make it again.
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound && tmp.exists() => {
+                        std::fs::create_dir_all(dir)?;
+                        std::fs::rename(tmp, path)
+                    }
+                    other => other,
+                }
+            })();
+            if let Err(e) = result {
+                for (tmp, _) in &files[k..] {
+                    let _ = std::fs::remove_file(tmp);
+                }
+                // Deepest first; a folder that holds anything stays.
+                for dir in created.iter().rev() {
+                    let _ = std::fs::remove_dir(dir);
+                }
+                return Err(e);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Remove `path` and then each of its folders that it leaves empty, up to (not including)
+/// `root`. A writer committing into one of them meanwhile makes it again.
+pub fn remove_with_empty_parents(path: &Path, root: &Path) -> std::io::Result<()> {
+    match std::fs::remove_file(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e),
+    }
+    remove_empty_parents(path, root);
+    Ok(())
+}
+
+fn remove_empty_parents(path: &Path, root: &Path) {
+    for dir in path.ancestors().skip(1) {
+        if dir == root || !dir.starts_with(root) || std::fs::remove_dir(dir).is_err() {
+            break;
+        }
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.files {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+fn commit(tmp: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_temporary(tmp, bytes)?;
+    let result = rename(tmp, path);
     if result.is_err() {
         let _ = std::fs::remove_file(tmp);
     }
@@ -175,10 +317,39 @@ mod tests {
         }
         assert_eq!(clean_stale(&dir), 1);
         assert!(!dead.exists() && live.exists() && foreign.exists());
-        let out = dir.join("t/part-0.parquet");
-        write_via(&out, &dir.join("tmp"), b"whole").unwrap();
-        assert_eq!(std::fs::read(&out).unwrap(), b"whole");
-        assert_eq!(std::fs::read_dir(dir.join("tmp")).unwrap().count(), 0, "nothing left behind");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_staged_set_appears_whole_or_not_at_all() {
+        let dir = std::env::temp_dir().join(format!("torpa-staged-{}", std::process::id()));
+        let tmp = dir.join("tmp");
+        let (a, b) = (dir.join("designs/track=x/part-0.parquet"), dir.join("runs/track=x/part-0.parquet"));
+        let mut s = Staged::new(&tmp);
+        s.add(&a, b"designs").unwrap();
+        s.add(&b, b"runs").unwrap();
+        assert!(!a.exists() && !dir.join("designs").exists(), "nothing in place before the commit");
+        s.commit().unwrap();
+        assert_eq!((std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap()), (b"designs".to_vec(), b"runs".to_vec()));
+        assert_eq!(std::fs::read_dir(&tmp).unwrap().count(), 0, "nothing left behind");
+        // A set dropped before its commit leaves nothing.
+        let mut s = Staged::new(&tmp);
+        s.add(&dir.join("pareto/track=x/part-0.parquet"), b"pareto").unwrap();
+        drop(s);
+        assert_eq!(std::fs::read_dir(&tmp).unwrap().count(), 0);
+        assert!(!dir.join("pareto").exists());
+        // A rename that fails (the folder's place is taken by a file): the files after it are
+        // not put in place, its temporaries go, and so do the folders the commit made.
+        std::fs::write(dir.join("blocked"), b"a file").unwrap();
+        let mut s = Staged::new(&tmp);
+        let first = dir.join("best/track=x/part-0.parquet");
+        s.add(&first, b"best").unwrap();
+        s.add(&dir.join("blocked/track=x/part-0.parquet"), b"never").unwrap();
+        s.add(&dir.join("plots/x.svg"), b"svg").unwrap();
+        assert!(s.commit().is_err());
+        assert!(first.exists(), "renamed before the failure");
+        assert!(!dir.join("plots").exists());
+        assert_eq!(std::fs::read_dir(&tmp).unwrap().count(), 0);
         std::fs::remove_dir_all(dir).unwrap();
     }
 

@@ -269,6 +269,9 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .collect();
     bar.finish_and_clear();
     let (mut done, mut skipped, mut failed, mut busy) = (0, 0, 0, 0);
+    // Failures of the machine (a write or read that failed: a full disk, a lost mount), not of
+    // the track's data: the exit code says so, for a retry once the cause is fixed.
+    let mut io_failed: Vec<String> = Vec::new();
     let ids: BTreeMap<&Path, &str> =
         files.iter().zip(&surveyed).filter_map(|(p, s)| s.id.as_deref().map(|id| (p.as_path(), id))).collect();
     for (p, r) in results {
@@ -285,7 +288,14 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
             Err(e) if e.downcast_ref::<Busy>().is_some() => busy += 1,
             Err(e) => {
                 failed += 1;
-                write_error(&args.out, &region, &stem, &p, &format!("{e:#}"))?;
+                if let Some(io) = e.chain().find_map(|c| c.downcast_ref::<std::io::Error>()) {
+                    io_failed.push(format!("{stem}: {io}"));
+                }
+                // A full disk fails the error row too: said in the log, and the exit code
+                // still says that tracks failed.
+                if let Err(w) = write_error(&args.out, &region, &stem, &p, &format!("{e:#}")) {
+                    tracing::error!(track = %stem, "its error row could not be written either: {w:#}");
+                }
             }
         }
     }
@@ -311,6 +321,20 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
             Err(e) if e.downcast_ref::<crate::exit::PartialFailure>().is_some() => {}
             other => other?,
         }
+    }
+    if !io_failed.is_empty() {
+        bail!(
+            "{} of {} tracks could not be read or written ({}{}); the others are done — \
+             fix the cause and run again: the rerun does what is missing",
+            io_failed.len(),
+            done + skipped + failed + busy,
+            io_failed[0],
+            if io_failed.len() > 1 {
+                format!("; and {} more, see the log", io_failed.len() - 1)
+            } else {
+                String::new()
+            }
+        );
     }
     if failed + busy > 0 {
         let recorded = match (failed, busy) {
@@ -540,15 +564,23 @@ fn optimize_track(
     let front = non_dominated(runs.iter().flat_map(|r| r.front.iter().cloned()).collect());
     let best: Vec<DesignRow> = runs.iter().filter_map(|r| best_of(&r.designs)).cloned().collect();
     let track_id = space.track.id.clone();
-    write_table(&partition(out, "designs", region, &track_id), design_frame(&space, &o.objectives, &designs)?)?;
-    write_table(&partition(out, "pareto", region, &track_id), design_frame(&space, &o.objectives, &front)?)?;
-    write_table(&partition(out, "best", region, &track_id), design_frame(&space, &o.objectives, &best)?)?;
+    // A track's tables and plot are renamed into place together once all are written, the
+    // runs row (the fingerprint a rerun resumes by) last: a full disk or a kill while writing
+    // leaves the track as it was, and a rerun redoes it.
+    let mut staged = ddm::atomic::Staged::new(&out.join(TMP_DIR));
+    let table = |staged: &mut ddm::atomic::Staged, name: &str, rows: &[DesignRow]| {
+        stage_table(staged, &partition(out, name, region, &track_id), design_frame(&space, &o.objectives, rows)?)
+    };
+    table(&mut staged, "designs", &designs)?;
+    table(&mut staged, "pareto", &front)?;
+    table(&mut staged, "best", &best)?;
     crate::output::plot::write_pareto(
         &space,
         &o.objectives,
         &designs,
         &front,
         &out.join("plots").join(format!("region={region}")).join(format!("{track_id}.svg")),
+        &mut staged,
     )?;
     let seconds = started.elapsed().as_secs_f64();
     let runs = DataFrame::new(
@@ -573,15 +605,16 @@ fn optimize_track(
         ],
     )
     .map_err(|e| anyhow::anyhow!("runs table: {e}"))?;
-    write_table(&runs_path, runs)?;
+    stage_table(&mut staged, &runs_path, runs)?;
+    staged.commit().with_context(|| format!("writing the results of track {track_id} into {}", out.display()))?;
     // A track that succeeds has no error row any more (keyed by its id, or by its file's
     // stem when it did not read before).
-    let _ = std::fs::remove_file(partition(out, "errors", region, &track_id));
+    let _ = ddm::atomic::remove_with_empty_parents(&partition(out, "errors", region, &track_id), out);
     if let Some(stem) = Path::new(name).file_stem().map(|s| s.to_string_lossy().into_owned())
         && stem != track_id
         && ddm::track::is_path_safe_id(&stem)
     {
-        let _ = std::fs::remove_file(partition(out, "errors", region, &stem));
+        let _ = ddm::atomic::remove_with_empty_parents(&partition(out, "errors", region, &stem), out);
     }
     Ok(Outcome { track_id, designs: designs.len(), pareto: front.len(), seconds, skipped: false })
 }
@@ -796,14 +829,25 @@ fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) 
 pub const TMP_DIR: &str = ".torpa-tmp";
 
 /// `path` is `<out>/<table>/region=R/track=T/part-0.parquet`.
-fn write_table(path: &Path, mut df: DataFrame) -> anyhow::Result<()> {
+fn encode_table(path: &Path, mut df: DataFrame) -> anyhow::Result<Vec<u8>> {
     for key in ["region", "track"] {
         let _ = df.drop_in_place(key);
     }
     let table = path.iter().rev().nth(3).map(|t| t.to_string_lossy().into_owned()).unwrap_or_default();
-    let bytes = crate::output::parquet::encode(&mut df, &table).with_context(|| format!("{}", path.display()))?;
+    crate::output::parquet::encode(&mut df, &table).with_context(|| format!("{}", path.display()))
+}
+
+fn stage_table(staged: &mut ddm::atomic::Staged, path: &Path, df: DataFrame) -> anyhow::Result<()> {
+    let bytes = encode_table(path, df)?;
+    staged.add(path, &bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// One table alone (an error row): its folders are made only once it is written.
+fn write_table(path: &Path, df: DataFrame) -> anyhow::Result<()> {
     let out = path.ancestors().nth(4).unwrap_or(Path::new("."));
-    ddm::atomic::write_via(path, &out.join(TMP_DIR), &bytes).with_context(|| format!("writing {}", path.display()))
+    let mut staged = ddm::atomic::Staged::new(&out.join(TMP_DIR));
+    stage_table(&mut staged, path, df)?;
+    staged.commit().with_context(|| format!("writing {}", path.display()))
 }
 
 /// Remove what killed runs left in `out`'s temporary folder (their writers are gone).

@@ -42,13 +42,25 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let result = ddm::simulate(&track, &vehicle, args.strategy, &opts)
         .with_context(|| format!("simulating track {:?} with vehicle {:?}", track.id, vehicle.id))?;
     let elapsed = started.elapsed();
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let summary = output::summary::Summary::new(&track, &vehicle, &result, &opts);
-    output::summary::write(&summary, &args.out.join("summary.json"))?;
-    let series = result.series.as_ref().expect("recorded");
-    output::timeseries::write_parquet(series, &args.out.join("timeseries.parquet"))?;
-    output::timeseries::write_csv(series, &args.out.join("timeseries.csv"))?;
-    output::plot::write_profile(&track, &result, &args.out.join("profile.svg"))?;
+    // The four outputs appear together or not at all: a full disk leaves the folder as it was
+    // (and no folder where there was none).
+    let existed = args.out.exists();
+    let tmp = args.out.join(crate::optimize::TMP_DIR);
+    let written = (|| {
+        let mut staged = ddm::atomic::Staged::new(&tmp);
+        output::summary::write(&summary, &args.out.join("summary.json"), &mut staged)?;
+        let series = result.series.as_ref().expect("recorded");
+        output::timeseries::write_parquet(series, &args.out.join("timeseries.parquet"), &mut staged)?;
+        output::timeseries::write_csv(series, &args.out.join("timeseries.csv"), &mut staged)?;
+        output::plot::write_profile(&track, &result, &args.out.join("profile.svg"), &mut staged)?;
+        staged.commit().with_context(|| format!("writing the outputs into {}", args.out.display()))
+    })();
+    let _ = std::fs::remove_dir(&tmp);
+    if written.is_err() && !existed {
+        let _ = std::fs::remove_dir(&args.out);
+    }
+    written?;
     for w in &summary.warnings {
         tracing::warn!("{w}");
     }

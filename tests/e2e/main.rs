@@ -8,6 +8,7 @@ use polars::prelude::*;
 mod container;
 mod deploy;
 mod design_sanity;
+mod faults;
 mod nightly;
 mod optimize;
 mod readers;

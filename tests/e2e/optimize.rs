@@ -8,7 +8,7 @@ use polars::prelude::*;
 use crate::{out_dir, root, torpa};
 
 /// Small tracks cut from the validation track: a handful of sections each.
-fn small_tracks(dir: &Path) -> Vec<PathBuf> {
+pub fn small_tracks(dir: &Path) -> Vec<PathBuf> {
     let full = ddm::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
     let mut out = Vec::new();
     for (id, range) in [("ulm-senden", 0..2), ("senden-illertissen", 2..4), ("immenstadt-oberstdorf", 11..14)] {
@@ -40,7 +40,7 @@ fn strings(df: &DataFrame, col: &str) -> Vec<String> {
     (0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect()
 }
 
-const SMALL: [&str; 4] = ["--population", "12", "--generations", "3"];
+pub const SMALL: [&str; 4] = ["--population", "12", "--generations", "3"];
 
 #[test]
 fn optimize_writes_designs_and_a_non_dominated_feasible_front() {

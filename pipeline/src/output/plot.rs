@@ -262,9 +262,14 @@ pub fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
-pub fn write_profile(track: &Track, r: &RunResult, path: &Path) -> anyhow::Result<()> {
+pub fn write_profile(
+    track: &Track,
+    r: &RunResult,
+    path: &Path,
+    staged: &mut ddm::atomic::Staged,
+) -> anyhow::Result<()> {
     let svg = render(track, r);
-    ddm::atomic::write(path, svg.as_bytes()).with_context(|| format!("writing {}", path.display()))
+    staged.add(path, svg.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
 /// An objective's axis title in words, with its unit.
@@ -290,6 +295,7 @@ pub fn write_pareto(
     designs: &[crate::optimize::DesignRow],
     front: &[crate::optimize::DesignRow],
     path: &Path,
+    staged: &mut ddm::atomic::Staged,
 ) -> anyhow::Result<()> {
     // The legend column is wide enough for the longest catalogue name at 11 px (≈ 6 px a letter).
     let longest = space.catalog.architectures.iter().map(|a| a.name.chars().count()).max().unwrap_or(20) as f64;
@@ -438,7 +444,7 @@ pub fn write_pareto(
         );
     }
     out.push_str("</svg>\n");
-    ddm::atomic::write(path, out.as_bytes()).with_context(|| format!("writing {}", path.display()))
+    staged.add(path, out.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

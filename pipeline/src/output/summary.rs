@@ -238,8 +238,9 @@ impl Summary {
     }
 }
 
-pub fn write(summary: &Summary, path: &Path) -> anyhow::Result<()> {
+/// Stage `summary.json` at `path` into `staged` (renamed into place with the run's other files).
+pub fn write(summary: &Summary, path: &Path, staged: &mut ddm::atomic::Staged) -> anyhow::Result<()> {
     let mut text = serde_json::to_string_pretty(summary).context("serialising summary")?;
     text.push('\n');
-    ddm::atomic::write(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+    staged.add(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }

@@ -42,7 +42,7 @@ fn is_flag(name: &str) -> bool {
 /// The driving states' names, the categories of `state`.
 const STATES: [&str; 5] = ["standstill", "accelerate", "cruise", "coast", "brake"];
 
-pub fn write_parquet(s: &Timeseries, path: &Path) -> anyhow::Result<()> {
+pub fn write_parquet(s: &Timeseries, path: &Path, staged: &mut ddm::atomic::Staged) -> anyhow::Result<()> {
     let mut columns: Vec<Column> = Vec::new();
     for (name, values) in numeric_columns(s) {
         if is_flag(&name) {
@@ -56,7 +56,7 @@ pub fn write_parquet(s: &Timeseries, path: &Path) -> anyhow::Result<()> {
     columns.push(Column::new("section".into(), s.section.clone()));
     let mut df = anyhow::Context::context(DataFrame::new(s.len(), columns), "building the time-series table")?;
     let bytes = crate::output::parquet::encode(&mut df, "timeseries")?;
-    ddm::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
+    staged.add(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 /// A float as CSV text that keeps its decimal point (`0.0`, not `0`), so that readers infer
@@ -67,7 +67,7 @@ fn float(v: f64) -> String {
 
 /// The same columns as the Parquet file, through the `csv` crate: floats with a decimal
 /// point, flags as `true`/`false`, the state by name.
-pub fn write_csv(s: &Timeseries, path: &Path) -> anyhow::Result<()> {
+pub fn write_csv(s: &Timeseries, path: &Path, staged: &mut ddm::atomic::Staged) -> anyhow::Result<()> {
     let cols = numeric_columns(s);
     let mut w = csv::Writer::from_writer(Vec::with_capacity(s.len() * cols.len() * 10));
     let header: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).chain(["state", "section"]).collect();
@@ -83,5 +83,5 @@ pub fn write_csv(s: &Timeseries, path: &Path) -> anyhow::Result<()> {
         w.write_record(&row)?;
     }
     let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("encoding the CSV: {e}"))?;
-    ddm::atomic::write(path, &bytes).with_context(|| format!("writing {}", path.display()))
+    staged.add(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
