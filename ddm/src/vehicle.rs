@@ -10,6 +10,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::physics::{G, KMH};
+use crate::power::Range;
 use crate::power::{Architecture, ArchitectureFile};
 
 #[derive(Debug, Clone, Deserialize)]
@@ -97,6 +98,63 @@ pub struct PerformanceFile {
     pub max_speed_kmh: f64,
 }
 
+impl VehicleFile {
+    /// The admissible range of every number of the vehicle outside `[power]` (that part has
+    /// [`ArchitectureFile::ranges`]), in one place, checked first when a vehicle is read: a
+    /// value outside, NaN or infinite is an error naming the key, the value and the range.
+    /// [E] estimates of what any train can have, wide enough for idealised test vehicles.
+    pub fn ranges(&self) -> Vec<Range> {
+        let r = |key, value, min, min_open, max| Range { key, value, min, min_open, max };
+        let (m, d, res, t, b) = (&self.mass, &self.dimensions, &self.resistance, &self.traction, &self.braking);
+        // Masses up to 10,000 t (the heaviest freight trains); lengths up to 1 km (EU freight
+        // trains reach 740 m, passenger trains 400 m); up to 1,000 axles.
+        let mut v = vec![
+            r("mass.service_mass_kg", m.service_mass_kg, 0.0, true, 1e7),
+            r("mass.payload_kg", m.payload_kg, 0.0, false, 1e7),
+            r("mass.rotating_mass_factor", m.rotating_mass_factor, 1.0, false, 1.5),
+            r("dimensions.length_m", d.length_m, 0.0, true, 1000.0),
+            r("dimensions.axles", f64::from(d.axles), 1.0, false, 1000.0),
+            // Forces up to 100 MN and powers up to 1 GW: far beyond any train (a locomotive's
+            // 300–600 kN, ≈ 10 MW), so that signs, NaN and unit slips fail, not test vehicles.
+            r("traction.max_force_kn", t.max_force_kn, 0.0, true, 1e5),
+            r("traction.max_power_kw", t.max_power_kw, 0.0, true, 1e6),
+            // Braking: service brakes 0.5–1.2 m/s², emergency with track brakes ≈ 2.7 m/s².
+            r("braking.service_deceleration_mps2", b.service_deceleration_mps2, 0.0, true, 3.0),
+            r("braking.dynamic_max_force_kn", b.dynamic_max_force_kn, 0.0, false, 1e5),
+            r("braking.dynamic_max_power_kw", b.dynamic_max_power_kw, 0.0, false, 1e6),
+            // The fastest trains run at 350–600 km/h.
+            r("performance.max_speed_kmh", self.performance.max_speed_kmh, 0.0, true, 600.0),
+        ];
+        if let Some(f) = b.max_force_kn {
+            v.push(r("braking.max_force_kn", f, 0.0, true, 1e5));
+        }
+        // Running resistance of any train up to 600 km/h stays below 1 MN: A up to 100 kN
+        // (a 10,000 t train at 1 %), B up to 10 kN/(m/s), C up to 1 kN/(m/s)².
+        for (key, value, max) in [
+            ("resistance.davis_a_n", res.davis_a_n, 1e5),
+            ("resistance.davis_b_n_per_mps", res.davis_b_n_per_mps, 1e4),
+            ("resistance.davis_c_n_per_mps2", res.davis_c_n_per_mps2, 1e3),
+            // Rolling coefficients of rail vehicles: 0.0005–0.003; bearings ≤ a few hundred N;
+            // cd·A of a train ≤ 30 m²; air density 0.7 (high plateau) … 1.5 (cold sea level).
+            ("resistance.rolling_coefficient", res.rolling_coefficient, 0.05),
+            ("resistance.bearing_n_per_axle", res.bearing_n_per_axle, 1e4),
+            ("resistance.drag_area_m2", res.drag_area_m2, 100.0),
+        ] {
+            if let Some(x) = value {
+                v.push(r(key, x, 0.0, false, max));
+            }
+        }
+        if let Some(rho) = res.air_density_kg_per_m3 {
+            v.push(r("resistance.air_density_kg_per_m3", rho, 0.5, false, 1.5));
+        }
+        for [speed, force] in &t.curve {
+            v.push(r("traction.curve (speed km/h)", *speed, 0.0, false, 600.0));
+            v.push(r("traction.curve (force kN)", *force, 0.0, false, 1e5));
+        }
+        v
+    }
+}
+
 /// Why a vehicle file cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{file}: {key}: {message}")]
@@ -181,6 +239,9 @@ impl Vehicle {
 
     pub fn from_file(raw: VehicleFile, file: &str) -> Result<Vehicle, VehicleError> {
         let err = |key: &str, message: String| VehicleError { file: file.into(), key: key.into(), message };
+        if let Some(bad) = raw.ranges().into_iter().find(|r| !r.holds()) {
+            return Err(err(bad.key, bad.describe()));
+        }
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 { Ok(v) } else { Err(err(key, format!("= {v}: expected a value > 0"))) }
         };

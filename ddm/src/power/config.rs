@@ -227,6 +227,17 @@ impl Range {
             && (self.value > self.min || (!self.min_open && self.value == self.min))
             && self.value <= self.max
     }
+
+    /// "= v: expected a number in [min, max]", for an error message.
+    pub fn describe(&self) -> String {
+        format!(
+            "= {:?}: expected a number in {}{}, {}]",
+            self.value,
+            if self.min_open { "(" } else { "[" },
+            self.min,
+            self.max
+        )
+    }
 }
 
 impl ArchitectureFile {

@@ -45,16 +45,7 @@ impl Architecture {
             if !r.holds() {
                 let short = r.key.strip_prefix("power.").unwrap_or(r.key);
                 let (module, key) = short.rsplit_once('.').unwrap_or(("architecture", short));
-                return Err(ArchitectureError {
-                    module: module.into(),
-                    message: format!(
-                        "{key} = {:?}: expected a number in {}{}, {}]",
-                        r.value,
-                        if r.min_open { "(" } else { "[" },
-                        r.min,
-                        r.max
-                    ),
-                });
+                return Err(ArchitectureError { module: module.into(), message: format!("{key} {}", r.describe()) });
             }
         }
         let arch = Architecture { file };
@@ -66,8 +57,9 @@ impl Architecture {
             ("propulsion.regeneration_efficiency", f.propulsion.regeneration_efficiency, true),
         ];
         for (key, v, zero_ok) in fractions {
-            if !(v <= 1.0 && (v > 0.0 || (zero_ok && v == 0.0))) {
-                return Err(e(key, format!("= {v}: expected an efficiency in (0, 1]")));
+            if !((MIN_EFFICIENCY..=1.0).contains(&v) || (zero_ok && v == 0.0)) {
+                let zero = if zero_ok { " (or 0: no recuperation)" } else { "" };
+                return Err(e(key, format!("= {v:?}: expected an efficiency in [{MIN_EFFICIENCY}, 1]{zero}")));
             }
         }
         if f.propulsion.transmission == Transmission::Hydrodynamic && f.propulsion.regeneration_efficiency > 0.0 {
@@ -239,13 +231,18 @@ impl Architecture {
     }
 }
 
+/// The lowest efficiency a power module's part may state [E: no traction part is built below
+/// a few per cent; the lowest in the library is a diesel at 7 % load, 36 %]. Below, a typo
+/// (1e-3 for 0.92, 1e-300) would turn a litre of fuel into 10³⁰⁰.
+pub const MIN_EFFICIENCY: f64 = 0.05;
+
 fn check_fraction(module: &str, key: &str, v: f64) -> Result<(), ArchitectureError> {
-    if v > 0.0 && v <= 1.0 {
+    if (MIN_EFFICIENCY..=1.0).contains(&v) {
         Ok(())
     } else {
         Err(ArchitectureError {
             module: module.into(),
-            message: format!("{key} = {v}: expected an efficiency in (0, 1]"),
+            message: format!("{key} = {v:?}: expected an efficiency in [{MIN_EFFICIENCY}, 1]"),
         })
     }
 }
@@ -253,14 +250,14 @@ fn check_fraction(module: &str, key: &str, v: f64) -> Result<(), ArchitectureErr
 fn check_curve(module: &str, curve: &[[f64; 2]]) -> Result<(), ArchitectureError> {
     let ok = !curve.is_empty()
         && curve.windows(2).all(|w| w[1][0] > w[0][0])
-        && curve.iter().all(|[x, y]| *x >= 0.0 && *y > 0.0 && *y <= 1.0);
+        && curve.iter().all(|[x, y]| (0.0..=1e3).contains(x) && (MIN_EFFICIENCY..=1.0).contains(y));
     if ok {
         Ok(())
     } else {
         Err(ArchitectureError {
             module: module.into(),
             message: format!(
-                "efficiency_curve {curve:?}: expected [[x, efficiency], …] with rising x and efficiencies in (0, 1]"
+                "efficiency_curve {curve:?}: expected [[x, efficiency], …] with rising x in [0, 1000] and efficiencies in [{MIN_EFFICIENCY}, 1]"
             ),
         })
     }

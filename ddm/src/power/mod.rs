@@ -28,7 +28,7 @@ pub use backup_brake::BackupBrake;
 pub use battery::Battery;
 pub use config::{
     ArchitectureFile, AuxiliaryFile, BatteryFile, DieselFile, ExternalFile, FlywheelFile, FuelCellFile, PropulsionFile,
-    StrategyName, SupercapFile, Transmission,
+    Range, StrategyName, SupercapFile, Transmission,
 };
 pub use diesel::Diesel;
 pub use external::ExternalSupply;

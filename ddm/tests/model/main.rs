@@ -3,6 +3,7 @@
 
 mod common;
 mod dynamics;
+mod fuzz;
 mod power;
 mod properties;
 mod strategies;

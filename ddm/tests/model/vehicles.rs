@@ -149,6 +149,50 @@ fn values_outside_their_range_are_refused_when_read_never_a_panic() {
     }
 }
 
+/// The vehicle's body, resistance, traction and brakes are ranged too (issue 14: a train of
+/// 1,000 km, a 100 m/s² service brake and a NaN in the traction curve were accepted; the
+/// fuzz suite found a resistance of 1e308 that stalled the train at "resistance inf kN" and
+/// a chain efficiency of 1e-300 that burnt 10³⁰⁷ J of fuel).
+#[test]
+fn body_resistance_traction_and_efficiencies_outside_their_range_are_refused() {
+    let cases = [
+        ("vt612.toml", "length_m = 51.75", "length_m = 1e6", "dimensions.length_m: = 1000000.0"),
+        (
+            "vt612.toml",
+            "service_deceleration_mps2 = 0.6",
+            "service_deceleration_mps2 = 100.0",
+            "braking.service_deceleration_mps2: = 100.0",
+        ),
+        (
+            "vt612.toml",
+            "[traction]\n",
+            "[traction]\ncurve = [[0.0, 100.0], [nan, 50.0]]\n",
+            "traction.curve (speed km/h): = NaN",
+        ),
+        ("vt612.toml", "max_speed_kmh = 120.0", "max_speed_kmh = 1e9", "performance.max_speed_kmh: = 1000000000.0"),
+        (
+            "vt612-hybrid.toml",
+            "chain_efficiency = 0.92",
+            "chain_efficiency = 1e-300",
+            "chain_efficiency = 1e-300: expected an efficiency in [0.05, 1]",
+        ),
+        (
+            "vt612.toml",
+            "efficiency = 0.775",
+            "efficiency = 0.001",
+            "propulsion.efficiency: = 0.001: expected an efficiency in [0.05, 1]",
+        ),
+    ];
+    for (file, line, replacement, names) in cases {
+        let text = std::fs::read_to_string(root().join("config/vehicles").join(file)).unwrap();
+        assert!(text.contains(line), "{file} has no line {line:?}");
+        let changed = text.replacen(line, replacement, 1);
+        let e =
+            ddm::Vehicle::from_toml(&changed, file).err().unwrap_or_else(|| panic!("{file} {replacement}: accepted"));
+        assert!(e.to_string().contains(names), "{file} {replacement}: {e}");
+    }
+}
+
 /// `traction.max_power_kw` is the power at the wheel and must be reachable there: the VT612's
 /// engines (1120 kW at the shaft) serve the 138 kW of auxiliaries first, and the hydrodynamic
 /// transmission passes 77.5 % (issue 10, defect 5: its file stated 868 kW, the wheel never got
