@@ -11,7 +11,7 @@ CARGO ?= cargo
 # Written as if/elif so that root never gets sudo: `a || b && c` is `(a || b) && c` in sh.
 SUDO := $(shell if [ "$$(id -u)" = 0 ]; then :; elif command -v sudo >/dev/null; then echo sudo; fi)
 
-.PHONY: deps pyenv build demo test bench tracks nightly fmt clean
+.PHONY: deps pyenv build demo test fuzz bench tracks nightly fmt clean
 
 # One debug build for demo, tracks and test: `cargo build -p torpa` resolves other features than
 # `cargo test --workspace --all-targets` (dev-dependencies unify features), which compiled
@@ -59,6 +59,22 @@ pyenv: deps $(PYENV)/.installed
 
 test: deps pyenv
 	TORPA_PYTHON=$(CURDIR)/$(PYENV)/bin/python $(CARGO) test --workspace --all-targets
+
+# The fuzz suites (issue 14) with fresh seeds until SECS have passed: make fuzz SECS=3600.
+# Each round runs FUZZ_CASES cases of every target; a failure prints the seed to replay it
+# (TORPA_FUZZ_SEED=… TORPA_FUZZ_CASES=… cargo test fuzz).
+SECS ?= 600
+FUZZ_CASES ?= 5000
+fuzz: deps
+	@end=$$(( $$(date +%s) + $(SECS) )); seed=$$(date +%s); rounds=0; \
+	while [ $$(date +%s) -lt $$end ]; do \
+	  for suite in "-p ddm --test model" "-p torpa --bin torpa"; do \
+	    TORPA_FUZZ_SEED=$$seed TORPA_FUZZ_CASES=$(FUZZ_CASES) $(CARGO) test -q $$suite fuzz >$(CURDIR)/target/fuzz.log 2>&1 \
+	      || { cat $(CURDIR)/target/fuzz.log; echo "fuzz: failed, replay with TORPA_FUZZ_SEED=$$seed TORPA_FUZZ_CASES=$(FUZZ_CASES) cargo test $$suite fuzz"; exit 1; }; \
+	  done; \
+	  rounds=$$((rounds + 1)); seed=$$((seed + 1)); \
+	done; \
+	echo "fuzz: $$rounds rounds of $(FUZZ_CASES) cases a target, seeds from $$((seed - rounds)), nothing found"
 
 # Sample regions run the debug build (seconds to start); real regions the release build (a
 # state's extract is hundreds of MB: the OSM stage runs ~10× faster optimised).

@@ -17,6 +17,8 @@
 
 pub mod dem;
 pub mod fetch;
+#[cfg(test)]
+mod fuzz;
 pub mod geom;
 pub mod graph;
 pub mod gtfs;
