@@ -4,7 +4,7 @@
 
 use crate::driver::{Adc, DriveParams, DriverPhase, DrivingState, Strategy};
 use crate::envelope::Envelope;
-use crate::physics::G;
+use crate::physics::{G, KMH};
 use crate::power::{Books, EnergyManager, ModuleKind, ModuleTotals, StepContext};
 use crate::profile::SectionProfile;
 use crate::track::Track;
@@ -67,6 +67,11 @@ pub enum RunError {
          (storage SOC {soc}); the architecture runs out of energy"
     )]
     EnergyExhausted { section: usize, label: String, offset_m: f64, shortfall_kw: f64, soc: String },
+    #[error(
+        "section {section} ({label}) at offset {offset_m:.0} m: the train stands with force to spare, but the speed \
+         envelope leaves it {envelope_kmh:.3} km/h to move at: a speed limit or braking curve too low to drive"
+    )]
+    NoMotion { section: usize, label: String, offset_m: f64, envelope_kmh: f64 },
     #[error(
         "section {section} ({label}): no arrival after {steps} steps (at offset {offset_m:.0} m of {length_m:.0} m)"
     )]
@@ -426,12 +431,22 @@ impl Run<'_> {
                     return Err(self.exhausted(i, s, em.aux.demand_w(&ctx).max(1.0), em));
                 }
                 let r = adc.resistances(0.0, s);
+                let tractive_force_n = adc.max_traction_n(0.0, power);
+                // Force to spare, yet no motion: the envelope leaves no speed here.
+                if tractive_force_n > r.resistance_n() {
+                    return Err(RunError::NoMotion {
+                        section: i,
+                        label: self.label(i),
+                        offset_m: s,
+                        envelope_kmh: envelope.speed_at(s) / KMH,
+                    });
+                }
                 return Err(RunError::Stalled {
                     section: i,
                     label: self.label(i),
                     offset_m: s,
                     gradient_permille: -r.gradient_n / (vehicle.mass_kg * G) * 1e3,
-                    tractive_force_n: adc.max_traction_n(0.0, power),
+                    tractive_force_n,
                     resistance_n: r.resistance_n(),
                 });
             }

@@ -119,11 +119,11 @@ impl VehicleFile {
             r("traction.max_force_kn", t.max_force_kn, 0.0, true, 1e5),
             r("traction.max_power_kw", t.max_power_kw, 0.0, true, 1e6),
             // Braking: service brakes 0.5–1.2 m/s², emergency with track brakes ≈ 2.7 m/s².
-            r("braking.service_deceleration_mps2", b.service_deceleration_mps2, 0.0, true, 3.0),
+            r("braking.service_deceleration_mps2", b.service_deceleration_mps2, 0.05, false, 3.0),
             r("braking.dynamic_max_force_kn", b.dynamic_max_force_kn, 0.0, false, 1e5),
             r("braking.dynamic_max_power_kw", b.dynamic_max_power_kw, 0.0, false, 1e6),
-            // The fastest trains run at 350–600 km/h.
-            r("performance.max_speed_kmh", self.performance.max_speed_kmh, 0.0, true, 600.0),
+            // Trains run at 10 km/h (shunting) to 350–600 km/h.
+            r("performance.max_speed_kmh", self.performance.max_speed_kmh, 10.0, false, 600.0),
         ];
         if let Some(f) = b.max_force_kn {
             v.push(r("braking.max_force_kn", f, 0.0, true, 1e5));

@@ -203,6 +203,11 @@ impl std::fmt::Display for Range {
     }
 }
 
+/// The range of the track file's key `key` (one of [`RANGES`]).
+pub fn range(key: &str) -> &'static Range {
+    RANGES.iter().find(|r| r.key == key).unwrap_or_else(|| panic!("no range for {key}"))
+}
+
 /// Every number a track file states, with its admissible range, checked when a track is read
 /// (the README's "Input limits" lists them). [E] estimates unless a source is named.
 pub const RANGES: [Range; 11] = [
@@ -218,11 +223,11 @@ pub const RANGES: [Range; 11] = [
     },
     Range {
         key: "max_speed_kmh",
-        low: 0.0,
-        low_open: true,
+        low: 5.0,
+        low_open: false,
         high: 600.0,
         unit: "km/h",
-        why: "the wheel-rail record is 574.8 km/h [S]",
+        why: "shunting runs at 5 km/h, the lowest line speeds are 10-20 km/h [E]; the wheel-rail record is 574.8 km/h [S]",
     },
     Range {
         key: "altitude_difference_m",
@@ -234,11 +239,11 @@ pub const RANGES: [Range; 11] = [
     },
     Range {
         key: "curve_radius_m",
-        low: 0.0,
-        low_open: true,
+        low: 50.0,
+        low_open: false,
         high: 1.0e7,
         unit: "m",
-        why: "straight track has none [E]",
+        why: "Röckl's curve resistance holds above 30 m; rail lines curve down to ≈ 100 m, light rail to 50 m; straight track has none [E]",
     },
     Range {
         key: "voltage_v",

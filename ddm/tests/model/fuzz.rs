@@ -60,8 +60,14 @@ fn drive(what: &str, track: &ddm::track::Track, vehicle: &ddm::Vehicle) {
     for strategy in [ddm::Strategy::MinimumTime, ddm::Strategy::ConstantSpeed] {
         match ddm::simulate(track, vehicle, strategy, &ddm::SimOptions::default()) {
             Ok(r) => assert_finite(what, &r),
-            // A run's error is about the run: its numbers are computed, never the input's NaN.
-            Err(e) => assert_clear(what, "", &e.to_string()),
+            // A run's error is about the run: its numbers are computed, never the input's NaN,
+            // and they agree with what it says (a stall is a force below the resistance).
+            Err(e) => {
+                assert_clear(what, "", &e.to_string());
+                if let ddm::RunError::Stalled { tractive_force_n, resistance_n, .. } = e {
+                    assert!(tractive_force_n <= resistance_n, "{what}: {e}");
+                }
+            }
         }
     }
 }

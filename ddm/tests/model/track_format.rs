@@ -83,7 +83,7 @@ fn non_numeric_value_is_rejected() {
 #[test]
 fn zero_speed_is_rejected() {
     let s = GOOD_SUB.replace(r#"max_speed_kmh="100""#, r#"max_speed_kmh="0""#);
-    rejects(&doc(&section(&s)), 8, &["max_speed_kmh = 0", "expected a value in (0, 600] km/h"]);
+    rejects(&doc(&section(&s)), 8, &["max_speed_kmh = 0", "expected a value in [5, 600] km/h"]);
 }
 
 #[test]
@@ -186,6 +186,9 @@ fn values_outside_their_range_are_refused_when_read() {
         (r#"length_m="1000""#, r#"length_m="1e12""#, "length_m = 1000000000000"),
         (r#"length_m="1000""#, r#"length_m="NaN""#, "expected a finite number"),
         (r#"max_speed_kmh="100""#, r#"max_speed_kmh="1e6""#, "km/h"),
+        // A limit of almost nothing: the fuzz suite found it "stalling" a train that had
+        // 150 kN against 5.5 kN of resistance.
+        (r#"max_speed_kmh="100""#, r#"max_speed_kmh="1e-300""#, "expected a value in [5, 600] km/h"),
         (
             r#"power_supply_type="0" power_supply_kw="N/A""#,
             r#"power_supply_type="1" power_supply_kw="-5""#,
@@ -297,5 +300,30 @@ fn schema_errors_name_the_element_and_its_line() {
         let e = read_track_str(&text, "bad.xml").expect_err(fragment);
         assert_eq!(e.line, line, "{fragment}: {e}");
         assert!(e.to_string().contains(fragment), "{e}");
+    }
+}
+
+/// The schema states the reader's ranges (issue 14: it stated only signs): every ranged
+/// attribute has its `range_<key>` type whose bounds are those of `ddm::track::RANGES`.
+#[test]
+fn the_schema_states_the_same_ranges_as_the_reader() {
+    let xsd = std::fs::read_to_string(root().join("data/schema/track.xsd")).unwrap();
+    let value = |block: &str, facet: &str| -> Option<f64> {
+        let k = block.find(&format!("<xs:{facet} value=\""))? + facet.len() + 12;
+        block[k..block[k..].find('"')? + k].parse().ok()
+    };
+    for r in ddm::track::RANGES {
+        let start = xsd
+            .find(&format!("<xs:simpleType name=\"range_{}\">", r.key))
+            .unwrap_or_else(|| panic!("no range_{}", r.key));
+        let block = &xsd[start..start + xsd[start..].find("\n  </xs:simpleType>").unwrap()];
+        let (low, open) = match (value(block, "minInclusive"), value(block, "minExclusive")) {
+            (Some(v), None) => (v, false),
+            (None, Some(v)) => (v, true),
+            other => panic!("{}: lower bound {other:?}", r.key),
+        };
+        assert_eq!((low, open, value(block, "maxInclusive")), (r.low, r.low_open, Some(r.high)), "{}", r.key);
+        let attribute = format!("<xs:attribute name=\"{}\" type=\"range_{}\"", r.key, r.key);
+        assert!(xsd.contains(&attribute), "the attribute {} does not use its range", r.key);
     }
 }

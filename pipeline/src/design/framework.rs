@@ -887,7 +887,9 @@ fn failure_of(e: &RunError, track: &Track) -> (&'static str, f64) {
         RunError::EnergyExhausted { section, offset_m, .. } => ("energy_exhausted", done(*section, *offset_m)),
         RunError::Stalled { section, offset_m, .. } => ("stalled", done(*section, *offset_m)),
         RunError::CannotBrake { section, offset_m, .. } => ("cannot_brake", done(*section, *offset_m)),
-        RunError::NoArrival { section, offset_m, .. } => ("no_arrival", done(*section, *offset_m)),
+        RunError::NoArrival { section, offset_m, .. } | RunError::NoMotion { section, offset_m, .. } => {
+            ("no_arrival", done(*section, *offset_m))
+        }
         RunError::BadStep(_) | RunError::TooLarge { .. } => ("configuration", 0.0),
     }
 }

@@ -111,7 +111,9 @@ pub struct RailNetwork {
     pub missing_nodes: usize,
 }
 
-/// `maxspeed` text to km/h: "80", "80 mph", "80;60" (the lower), "none"/"signals" → None.
+/// `maxspeed` text to km/h: "80", "80 mph", "80;60" (the lower), "none"/"signals" → None; a
+/// value a track file cannot hold (below 5 or above 600 km/h: "0", a typo "1000") → None too,
+/// so that the line's default applies instead of a limit no train drives.
 pub fn parse_maxspeed(text: &str) -> Option<f64> {
     text.split(';')
         .filter_map(|part| {
@@ -121,7 +123,8 @@ pub fn parse_maxspeed(text: &str) -> Option<f64> {
                 None => (p.strip_suffix("km/h").unwrap_or(p).trim(), false),
             };
             let v: f64 = num.parse().ok()?;
-            (v > 0.0).then_some(if mph { v * 1.609_344 } else { v })
+            let kmh = if mph { v * 1.609_344 } else { v };
+            ddm::track::range("max_speed_kmh").contains(kmh).then_some(kmh)
         })
         .reduce(f64::min)
 }
@@ -619,6 +622,10 @@ mod tests {
         assert_eq!(parse_maxspeed("120 km/h"), Some(120.0));
         assert_eq!(parse_maxspeed("none"), None);
         assert_eq!(parse_maxspeed("signals"), None);
+        // Values no track file can hold: the default applies instead.
+        assert_eq!(parse_maxspeed("0"), None);
+        assert_eq!(parse_maxspeed("1000"), None);
+        assert_eq!(parse_maxspeed("2 mph"), None);
     }
 
     #[test]

@@ -282,7 +282,10 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
                 power_supply_kw: None,
                 voltage_v: (key.supply != SupplyType::None).then_some(a.voltage_v).flatten(),
                 frequency_hz: (key.supply != SupplyType::None).then_some(a.frequency_hz).flatten(),
-                curve_radius_m: (radius < rules.straight_radius_m).then_some(radius),
+                // A kink sharper than a track file holds is an artefact of the mapped geometry:
+                // the tightest radius a line can have stands for it.
+                curve_radius_m: (radius < rules.straight_radius_m)
+                    .then(|| radius.max(ddm::track::range("curve_radius_m").low)),
                 tunnel: inside.iter().any(|p| p.tunnel),
                 source: Some("OSM (speed, supply, geometry); SRTM via GDAL (elevation)".into()),
             }
