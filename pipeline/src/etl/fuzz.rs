@@ -1,5 +1,5 @@
 //! Fuzzing the ETL readers (issue 14): mutated region configs, GTFS tables, OSM extracts (XML,
-//! gzip, PBF) and elevation rasters, each read under a time limit. Whatever the bytes, a
+//! gzip, PBF), station lists and elevation rasters, each read under a time limit. Whatever the bytes, a
 //! reader ends in data or a clear error naming the file: never a panic or an abort, never a
 //! hang, never a NaN where a number was read. The engine (`tests/fuzz/mutate.rs`) and its
 //! settings (`TORPA_FUZZ_CASES`, `TORPA_FUZZ_SEED`) are shared with `ddm`'s suite.
@@ -133,6 +133,38 @@ proptest! {
             match super::osm::read_network(&path, &super::osm::OsmFilter::default()) {
                 Ok(net) => assert!(net.nodes.values().all(|c| c.0.is_finite() && c.1.is_finite()), "a node without a position"),
                 Err(e) => names_the_file("osm", &e, &path),
+            }
+            std::fs::remove_dir_all(d).unwrap();
+        });
+    }
+}
+
+/// A slice of the DB station list's format.
+const STATIONS: &str = concat!(
+    r#"{"id":"8000170","name":"Ulm Hbf","ril100":"TU","location":{"type":"location","latitude":48.399437,"longitude":9.982227}}"#,
+    "\n",
+    r#"{"id":"8005449","name":"Senden","location":{"latitude":48.323861,"longitude":10.044553}}"#,
+    "\n",
+    r#"{"id":"1","name":"no position"}"#,
+    "\n",
+);
+
+proptest! {
+    #![proptest_config(config(300))]
+
+    #[test]
+    fn mutated_station_lists_read_or_fail_naming_the_file(edits in prop::collection::vec(byte_edit(), 1..4)) {
+        let bytes = apply_bytes(STATIONS.as_bytes(), &edits);
+        within_limit(format!("{edits:?}"), move || {
+            let d = scratch("stations");
+            let path = d.join("stations.ndjson");
+            std::fs::write(&path, &bytes).unwrap();
+            match super::stations::read_db_stations(&path) {
+                Ok(list) => {
+                    let index = super::stations::PlaceIndex::new(list);
+                    let _ = index.best("Ulm Hbf", (48.4, 9.98), None);
+                }
+                Err(e) => names_the_file("stations", &e, &path),
             }
             std::fs::remove_dir_all(d).unwrap();
         });

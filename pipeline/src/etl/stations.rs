@@ -55,7 +55,8 @@ pub const MIN_SCORE: f64 = 0.3;
 /// Distance at which the score halves, m (estimate).
 pub const HALF_SCORE_M: f64 = 300.0;
 
-/// Read the DB station list. A line that is not a station object is an error naming the line.
+/// Read the DB station list. A line that is not a station object, or a position off the
+/// globe, is an error naming the line.
 pub fn read_db_stations(path: &Path) -> anyhow::Result<Vec<DbStation>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("stations: reading {}", path.display()))?;
     let mut out = Vec::new();
@@ -70,6 +71,17 @@ pub fn read_db_stations(path: &Path) -> anyhow::Result<Vec<DbStation>> {
         };
         // Stations without a position cannot be matched by distance; an id match needs none.
         let (lat, lon) = (v["location"]["latitude"].as_f64(), v["location"]["longitude"].as_f64());
+        for (what, value, limit) in [("latitude", lat, 90.0), ("longitude", lon, 180.0)] {
+            if let Some(x) = value
+                && !(-limit..=limit).contains(&x)
+            {
+                bail!(
+                    "stations: {} line {} ({name}): {what} {x}: expected degrees in [-{limit}, {limit}]",
+                    path.display(),
+                    i + 1
+                );
+            }
+        }
         out.push(DbStation {
             eva: eva.to_string(),
             ds100: v["ril100"].as_str().map(str::to_string),
@@ -268,6 +280,10 @@ mod tests {
         std::fs::write(&p, "{\"id\":\"1\",\"name\":\"A\"}\n{\"name\":\"no id\"}\n").unwrap();
         let e = format!("{:#}", read_db_stations(&p).unwrap_err());
         assert!(e.contains("bad.ndjson line 2") && e.contains("\"id\""), "{e}");
+        std::fs::write(&p, "{\"id\":\"1\",\"name\":\"A\",\"location\":{\"latitude\":491.2,\"longitude\":8.1}}\n")
+            .unwrap();
+        let e = format!("{:#}", read_db_stations(&p).unwrap_err());
+        assert!(e.contains("bad.ndjson line 1 (A): latitude 491.2: expected degrees in [-90, 90]"), "{e}");
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
