@@ -150,6 +150,7 @@ impl Settings {
         if let Some(s) = self.seed {
             config.optimizer.seed = s;
         }
+        config.optimizer.check(&design_name)?;
         let mut config_bytes = Vec::new();
         for text in [&architectures, &components, &design] {
             config_bytes.extend(text.as_bytes());

@@ -125,6 +125,34 @@ impl DesignConfig {
     }
 }
 
+/// The most designs one track's run may evaluate: population × (generations + 1) [E: the
+/// designs table holds one row a design, ≈ 0.5 kB, so 2 million rows are ≈ 1 GB; the default
+/// run evaluates 10,100].
+pub const MAX_EVALUATIONS: usize = 2_000_000;
+
+impl OptimizerSettings {
+    /// The population, generations and their product within their ranges, after the command
+    /// line's overrides: a typo of 10⁹ is refused before any work, not found out of memory.
+    pub fn check(&self, name: &str) -> anyhow::Result<()> {
+        if !(2..=100_000).contains(&self.population) {
+            bail!("{name}: optimizer.population = {}: expected 2 … 100000 (or --population)", self.population);
+        }
+        if self.generations > 100_000 {
+            bail!("{name}: optimizer.generations = {}: expected 0 … 100000 (or --generations)", self.generations);
+        }
+        let evaluations = self.population.saturating_mul(self.generations.saturating_add(1));
+        if evaluations > MAX_EVALUATIONS {
+            bail!(
+                "{name}: population {} × (generations {} + 1) = {evaluations} designs a track: more than the \
+                 {MAX_EVALUATIONS} a run may evaluate and keep (its designs table)",
+                self.population,
+                self.generations
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Masses of the mass model's parts, kg.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MassBreakdown {
@@ -178,6 +206,24 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("\"speed\" is unknown"), "{e}");
+    }
+
+    #[test]
+    fn a_run_too_large_to_evaluate_is_refused_up_front() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let c = DesignConfig::load(&root.join("config/design.toml")).unwrap();
+        assert!(c.optimizer.check("design.toml").is_ok());
+        let with = |population, generations| OptimizerSettings { population, generations, ..c.optimizer.clone() };
+        for (o, says) in [
+            (with(1_000_000_000, 100), "population = 1000000000"),
+            (with(0, 100), "population = 0"),
+            (with(100, usize::MAX), "generations = "),
+            (with(10_000, 1_000), "10010000 designs"),
+        ] {
+            let e = o.check("design.toml").unwrap_err().to_string();
+            assert!(e.contains(says), "{e}");
+        }
+        assert!(with(2_000, 999).check("x").is_ok(), "exactly the budget");
     }
 
     /// The paper's Table 1, recomputed with inputs from public data (sources per row). The
