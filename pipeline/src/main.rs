@@ -19,6 +19,7 @@ mod optimize;
 mod output;
 mod simulate;
 mod summarize;
+mod validate;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -86,6 +87,10 @@ enum Command {
         /// OSM PBF file.
         pbf: PathBuf,
     },
+    /// Reproduce what torpa claims from the paper — Table 1 (mass model) and Table 3
+    /// (Ulm–Oberstdorf, the DLR's and the paper's own column) — beside the published figures;
+    /// exit 1 when a figure is outside its tolerance.
+    Validate(validate::Args),
     /// Read and validate track files; print one line per file.
     CheckTrack {
         /// Track XML files.
@@ -113,6 +118,7 @@ fn main() -> ExitCode {
         Command::Optimize(args) => optimize::run_optimize(&args),
         Command::Batch(args) => optimize::run_batch(&args),
         Command::Summarize(args) => optimize::default_catalog().and_then(|c| summarize::run(&args, &c)),
+        Command::Validate(args) => validate::run(&args),
         Command::CheckTrack { files } => check_tracks(&files),
         Command::Osm { pbf } => osm_summary(&pbf),
         Command::Tracks { region, mirror, cache, out } => run_tracks(&region, mirror, cache, &out),

@@ -37,7 +37,7 @@ pub fn default_catalog() -> anyhow::Result<ArchitectureCatalog> {
 }
 
 /// The text of an embedded default configuration file.
-fn embedded(file: &str) -> &'static str {
+pub fn embedded(file: &str) -> &'static str {
     DEFAULT_CONFIG.iter().find(|(name, _)| *name == file).map(|(_, text)| *text).expect("an embedded file")
 }
 

@@ -14,6 +14,7 @@ mod optimize;
 mod readers;
 mod setup;
 mod tracks;
+mod validate;
 
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
