@@ -8,6 +8,9 @@
 //! 3. **timed, coast and cruise** — accelerate to the envelope, coast until the speed has
 //!    fallen to `v_cruise`, cruise there, brake; `v_cruise` solved so the track time is met.
 //!
+//! Each with torpa's rules (service braking, strategy 3 up to 1.25 v_cruise) or the paper's
+//! (`SimOptions::brake`, `coast_band`, `traction_share`; README "Driving strategies").
+//!
 //! One step integrates the equation of motion with Heun's method (max effort or coasting) or,
 //! where that would exceed the envelope, follows the envelope exactly (cruise or brake). The
 //! last step before a stop is shortened so that the train stops on the station point.
@@ -113,6 +116,9 @@ impl Forces {
 pub struct DriveParams {
     /// Strategy 3: the cruise speed after coasting; `INFINITY` for no coasting.
     pub cruise_mps: f64,
+    /// The share of the largest tractive force the driver uses (1: max effort; the paper's
+    /// strategies 2 and 3 drive with a traction force given as their parameter).
+    pub traction_share: f64,
 }
 
 /// The driver's memory within a section (strategy 3's phases).
@@ -159,11 +165,12 @@ impl Adc<'_> {
         }
     }
 
-    /// Largest tractive force at `v`: the effort diagram, the power the bus can feed, adhesion.
+    /// Largest tractive force the driver uses at `v`: the effort diagram × the strategy's
+    /// traction share, the power the bus can feed, adhesion.
     #[inline]
     pub fn max_traction_n(&self, v: f64, power_w: f64) -> f64 {
         let adhesion = adhesion_coefficient(v) * self.vehicle.adhesive_mass_kg() * G;
-        let mut f = self.vehicle.tractive_effort_n(v).min(adhesion);
+        let mut f = (self.params.traction_share * self.vehicle.tractive_effort_n(v)).min(adhesion);
         if v > 0.0 {
             f = f.min(power_w / v);
         }

@@ -33,10 +33,31 @@ pub struct BrakingImpossible {
     pub gradient_force_n: f64,
 }
 
+/// How the driver brakes: the braking curves of the envelope follow it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum BrakeRule {
+    /// torpa's default: the vehicle's service deceleration (`braking.service_deceleration_mps2`),
+    /// held within what brakes, adhesion and gradient allow — as drivers brake in service.
+    #[default]
+    Service,
+    /// The paper's strategy 1: the maximum braking force, limited by P_max (the wheel power
+    /// `traction.max_power_kw`): F = min(F_brake,max, adhesion, P_max / v).
+    MaxEffort,
+    /// The paper's strategies 2 and 3: a braking deceleration given as the strategy's
+    /// parameter, m/s², held within what brakes, adhesion and gradient allow.
+    Deceleration(f64),
+}
+
 /// The deceleration the driver brakes with at speed `v`, head at `s` (m/s², > 0), or `None`
 /// when the brakes cannot decelerate the train there.
 #[inline]
-pub fn braking_deceleration(vehicle: &Vehicle, profile: &SectionProfile, v: f64, s: f64) -> Option<f64> {
+pub fn braking_deceleration(
+    vehicle: &Vehicle,
+    profile: &SectionProfile,
+    v: f64,
+    s: f64,
+    rule: BrakeRule,
+) -> Option<f64> {
     let m = vehicle.mass_kg;
     let mr = vehicle.inertial_mass_kg();
     let (grade, curve) = profile.train_mean(s);
@@ -46,20 +67,32 @@ pub fn braking_deceleration(vehicle: &Vehicle, profile: &SectionProfile, v: f64,
     if possible < 0.02 {
         return None;
     }
-    Some(vehicle.service_deceleration_mps2.max(resist / mr).min(possible))
+    match rule {
+        BrakeRule::Service => Some(vehicle.service_deceleration_mps2.max(resist / mr).min(possible)),
+        BrakeRule::Deceleration(a) => Some(a.max(resist / mr).min(possible)),
+        BrakeRule::MaxEffort => {
+            let force = if v > 0.0 { brake_max.min(vehicle.max_power_w / v) } else { brake_max };
+            Some(((force + resist) / mr).max(0.02).min(possible))
+        }
+    }
 }
 
 /// The braking deceleration of the whole section when it is the service deceleration wherever
 /// the driver may brake (speeds up to `top`): neither the gradient and resistance can raise it
 /// above nor the brakes and adhesion hold it below. Then it is exactly the number
 /// [`braking_deceleration`] gives at every point, and the braking curves need no evaluation.
-fn constant_deceleration(vehicle: &Vehicle, profile: &SectionProfile, top: f64) -> Option<f64> {
+fn constant_deceleration(vehicle: &Vehicle, profile: &SectionProfile, top: f64, rule: BrakeRule) -> Option<f64> {
+    let service = match rule {
+        BrakeRule::Service => vehicle.service_deceleration_mps2,
+        BrakeRule::Deceleration(a) => a,
+        BrakeRule::MaxEffort => return None,
+    };
     let r = &vehicle.resistance;
     // Resistance rises with speed only when no coefficient is negative.
     if [r.rolling_n, r.bearing_n, r.bearing_n_per_mps, r.drag_n_per_mps2].iter().any(|c| !(*c >= 0.0)) {
         return None;
     }
-    let (m, mr, service) = (vehicle.mass_kg, vehicle.inertial_mass_kg(), vehicle.service_deceleration_mps2);
+    let (m, mr) = (vehicle.mass_kg, vehicle.inertial_mass_kg());
     let (lowest, highest, curve) = profile.gradient_bounds();
     let resist_max = r.total(top) + m * G * (sin_of_inclination(highest) + curve * 1e-3);
     let resist_min = r.total(0.0) + m * G * sin_of_inclination(lowest);
@@ -76,8 +109,9 @@ impl Envelope {
         vehicle: &Vehicle,
         cap_mps: f64,
         grid_m: f64,
+        brake: BrakeRule,
     ) -> Result<Envelope, BrakingImpossible> {
-        Envelope::build_with(profile, vehicle, cap_mps, grid_m, true)
+        Envelope::build_with(profile, vehicle, cap_mps, grid_m, brake, true)
     }
 
     /// `build`, with the constant-deceleration shortcut allowed or not (tests compare both).
@@ -86,6 +120,7 @@ impl Envelope {
         vehicle: &Vehicle,
         cap_mps: f64,
         grid_m: f64,
+        brake: BrakeRule,
         shortcut: bool,
     ) -> Result<Envelope, BrakingImpossible> {
         let len = profile.length_m;
@@ -112,7 +147,7 @@ impl Envelope {
         // Stage 2: braking curves, one backward sweep from the stop.
         let mut v2: Vec<f64> = limit.iter().map(|v| v * v).collect();
         v2[n - 1] = 0.0;
-        let constant = if shortcut { constant_deceleration(vehicle, profile, top) } else { None };
+        let constant = if shortcut { constant_deceleration(vehicle, profile, top, brake) } else { None };
         for i in (0..n - 1).rev() {
             let next = v2[i + 1];
             // Where even the weakest braking the driver may rely on (0.02 m/s²) stays above
@@ -123,7 +158,7 @@ impl Envelope {
                 }
             } else if next + 2.0 * 0.02 * ds < v2[i] {
                 let s = (i + 1) as f64 * ds;
-                let a = braking_deceleration(vehicle, profile, next.sqrt(), s);
+                let a = braking_deceleration(vehicle, profile, next.sqrt(), s, brake);
                 match a {
                     Some(a) => v2[i] = v2[i].min(next + 2.0 * a * ds),
                     None => return Err(impossible(vehicle, profile, s)),
@@ -189,10 +224,12 @@ mod tests {
             for (i, section) in track.sections.iter().enumerate() {
                 let p = SectionProfile::with_lead_in(&track.sections[..i], section, v.length_m);
                 for cap in [f64::INFINITY, 15.0] {
-                    let fast = Envelope::build_with(&p, &v, cap, 2.0, true).unwrap();
-                    let slow = Envelope::build_with(&p, &v, cap, 2.0, false).unwrap();
+                    let fast = Envelope::build_with(&p, &v, cap, 2.0, BrakeRule::Service, true).unwrap();
+                    let slow = Envelope::build_with(&p, &v, cap, 2.0, BrakeRule::Service, false).unwrap();
                     assert_eq!(fast.v2, slow.v2, "{name}, section {i}, cap {cap}");
-                    taken += usize::from(constant_deceleration(&v, &p, v.max_speed_mps.min(cap)).is_some());
+                    taken += usize::from(
+                        constant_deceleration(&v, &p, v.max_speed_mps.min(cap), BrakeRule::Service).is_some(),
+                    );
                 }
             }
         }
@@ -212,10 +249,14 @@ mod tests {
             ..Default::default()
         };
         let steep = crate::track::Section { subsections: vec![sub(0.0), sub(80.0)], ..Default::default() };
-        assert!(constant_deceleration(&v, &SectionProfile::new(&steep, v.length_m), 30.0).is_none());
+        assert!(
+            constant_deceleration(&v, &SectionProfile::new(&steep, v.length_m), 30.0, BrakeRule::Service).is_none()
+        );
         let flat = crate::track::Section { subsections: vec![sub(0.0)], ..Default::default() };
         let weak = Vehicle { max_brake_force_n: 1e3, ..v.clone() };
-        assert!(constant_deceleration(&weak, &SectionProfile::new(&flat, v.length_m), 30.0).is_none());
-        assert!(constant_deceleration(&v, &SectionProfile::new(&flat, v.length_m), 30.0).is_some());
+        assert!(
+            constant_deceleration(&weak, &SectionProfile::new(&flat, v.length_m), 30.0, BrakeRule::Service).is_none()
+        );
+        assert!(constant_deceleration(&v, &SectionProfile::new(&flat, v.length_m), 30.0, BrakeRule::Service).is_some());
     }
 }

@@ -3,7 +3,7 @@
 //! per-module energy books and, if asked, the full time series.
 
 use crate::driver::{Adc, DriveParams, DriverPhase, DrivingState, Strategy};
-use crate::envelope::Envelope;
+use crate::envelope::{BrakeRule, Envelope};
 use crate::physics::{G, KMH};
 use crate::power::{Books, EnergyManager, ModuleKind, ModuleTotals, StepContext};
 use crate::profile::SectionProfile;
@@ -23,13 +23,28 @@ pub struct SimOptions {
     pub record: bool,
     /// Timed strategies stop searching when the running time is this close to the track time.
     pub time_tolerance_s: f64,
-    /// Strategy 3 accelerates up to (1 + coast_band)·v_cruise before coasting down to v_cruise.
+    /// Strategy 3 accelerates up to (1 + coast_band)·v_cruise before coasting down to v_cruise;
+    /// `INFINITY` accelerates to the envelope's v_max first, as the paper defines strategy 3.
     pub coast_band: f64,
+    /// How the driver brakes (the envelope's braking curves): torpa's service deceleration, or
+    /// the paper's rules (maximum braking force limited by P_max; a given deceleration).
+    pub brake: BrakeRule,
+    /// The share of the largest tractive force the driver uses (1: max effort).
+    pub traction_share: f64,
 }
 
 impl Default for SimOptions {
     fn default() -> SimOptions {
-        SimOptions { dt_s: 1.0, dwell_dt_s: 5.0, grid_m: 2.0, record: true, time_tolerance_s: 0.1, coast_band: 0.25 }
+        SimOptions {
+            dt_s: 1.0,
+            dwell_dt_s: 5.0,
+            grid_m: 2.0,
+            record: true,
+            time_tolerance_s: 0.1,
+            coast_band: 0.25,
+            brake: BrakeRule::Service,
+            traction_share: 1.0,
+        }
     }
 }
 
@@ -78,6 +93,11 @@ pub enum RunError {
     NoArrival { section: usize, label: String, steps: usize, offset_m: f64, length_m: f64 },
     #[error("time step dt_s = {0}: expected 0.01 s ≤ dt_s ≤ 10 s (and a dwell step of 0.01 … 60 s)")]
     BadStep(f64),
+    #[error(
+        "driving rules: traction share {traction_share}, coast band {coast_band}, brake {brake}: expected a \
+         traction share of 0.05 … 1, a coast band ≥ 0, a braking deceleration of 0.05 … 3 m/s²"
+    )]
+    BadRules { traction_share: f64, coast_band: f64, brake: String },
     #[error(
         "the time series of this run would take about {:.1} GB ({rows} rows): more than the {:.1} GB a run may record; \
          drive with a longer time step, or without the time series",
@@ -232,6 +252,19 @@ pub fn simulate(
     if !((0.01..=60.0).contains(&opts.dwell_dt_s)) {
         return Err(RunError::BadStep(opts.dwell_dt_s));
     }
+    if !((0.05..=1.0).contains(&opts.traction_share)
+        && opts.coast_band >= 0.0
+        && match opts.brake {
+            BrakeRule::Deceleration(a) => (0.05..=3.0).contains(&a),
+            _ => true,
+        })
+    {
+        return Err(RunError::BadRules {
+            traction_share: opts.traction_share,
+            coast_band: opts.coast_band,
+            brake: format!("{:?}", opts.brake),
+        });
+    }
     // Refused up front, with the figure, rather than aborting on an allocation.
     if opts.record {
         let rows = expected_rows(track, opts);
@@ -272,9 +305,11 @@ pub fn simulate(
         // Drive, solving the timed strategies' parameter if needed.
         let full = run.envelope(i, &profile, f64::INFINITY)?;
         let (timing, envelope, params) = match (strategy, section.track_time_s) {
-            (Strategy::MinimumTime, _) | (_, None) => {
-                (Timing::MinimumTime, full, DriveParams { cruise_mps: f64::INFINITY })
-            }
+            (Strategy::MinimumTime, _) | (_, None) => (
+                Timing::MinimumTime,
+                full,
+                DriveParams { cruise_mps: f64::INFINITY, traction_share: opts.traction_share },
+            ),
             (_, Some(target)) => run.solve_timed(i, strategy, target, &profile, full, &em)?,
         };
         let (running, vmax) = run.drive(i, &profile, &envelope, params, &mut em, run.series.is_some())?;
@@ -332,13 +367,15 @@ impl Run<'_> {
 
     /// The speed envelope of section `i`, capped at `cap_mps`, or where braking is impossible.
     fn envelope(&self, i: usize, profile: &SectionProfile, cap_mps: f64) -> Result<Envelope, RunError> {
-        Envelope::build(profile, self.vehicle, cap_mps, self.opts.grid_m).map_err(|b| RunError::CannotBrake {
-            section: i,
-            label: self.label(i),
-            offset_m: b.offset_m,
-            gradient_permille: b.gradient_permille,
-            brake_force_n: b.brake_force_n,
-            gradient_force_n: b.gradient_force_n,
+        Envelope::build(profile, self.vehicle, cap_mps, self.opts.grid_m, self.opts.brake).map_err(|b| {
+            RunError::CannotBrake {
+                section: i,
+                label: self.label(i),
+                offset_m: b.offset_m,
+                gradient_permille: b.gradient_permille,
+                brake_force_n: b.brake_force_n,
+                gradient_force_n: b.gradient_force_n,
+            }
         })
     }
 
@@ -507,7 +544,8 @@ impl Run<'_> {
         full: Envelope,
         em: &EnergyManager,
     ) -> Result<(Timing, Envelope, DriveParams), RunError> {
-        let no_coast = DriveParams { cruise_mps: f64::INFINITY };
+        let share = self.opts.traction_share;
+        let no_coast = DriveParams { cruise_mps: f64::INFINITY, traction_share: share };
         let top = full.top_speed();
         let tolerance = self.opts.time_tolerance_s;
         let band = self.opts.coast_band;
@@ -515,7 +553,9 @@ impl Run<'_> {
         // p·(1 + band) (the envelope's v_max when that is higher), coast down to v_cruise = p.
         let setup = |p: f64| match strategy {
             Strategy::ConstantSpeed => (p, no_coast),
-            _ => (p * (1.0 + band), DriveParams { cruise_mps: p }),
+            // The paper's strategy 3 (an infinite band): the envelope's v_max, then coasting.
+            _ if band.is_infinite() => (f64::INFINITY, DriveParams { cruise_mps: p, traction_share: share }),
+            _ => (p * (1.0 + band), DriveParams { cruise_mps: p, traction_share: share }),
         };
         let mut trial = |p: f64| -> Result<(f64, Option<Envelope>), RunError> {
             let mut scratch = em.clone();

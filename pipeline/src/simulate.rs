@@ -16,15 +16,83 @@ pub struct Args {
     /// Vehicle TOML; default: the embedded VT612.
     #[arg(long)]
     vehicle: Option<PathBuf>,
-    /// Driving strategy: min-time (1), constant-speed (2) or coast-cruise (3).
+    /// Driving strategy, with torpa's rules: min-time (1), constant-speed (2) or coast-cruise
+    /// (3); or as the paper defines them: paper-1 (braking with the maximum force limited by
+    /// P_max), paper-2 (constant speed with --traction-share and --brake-deceleration),
+    /// paper-3 (accelerate to v_max, coast to v_cruise, with the same parameters). README,
+    /// "Driving strategies", gives every rule.
     #[arg(long, default_value = "min-time")]
-    strategy: Strategy,
+    strategy: StrategyChoice,
+    /// Strategies 2 and 3: the share of the largest tractive force the driver uses (0.05 … 1).
+    #[arg(long, default_value_t = 1.0)]
+    traction_share: f64,
+    /// paper-2 and paper-3: the braking deceleration, m/s² (0.05 … 3); default: the vehicle's
+    /// service deceleration.
+    #[arg(long)]
+    brake_deceleration: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out/simulate")]
     out: PathBuf,
     /// Time step while moving, s.
     #[arg(long, default_value_t = 1.0)]
     dt: f64,
+}
+
+/// A strategy by name: which of the three, and whether with torpa's rules or the paper's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrategyChoice {
+    pub strategy: Strategy,
+    pub paper: bool,
+}
+
+impl std::str::FromStr for StrategyChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<StrategyChoice, String> {
+        let (paper, rest) = match s.strip_prefix("paper-") {
+            Some(n) => (true, n),
+            None => (false, s),
+        };
+        let strategy: Strategy = rest
+            .parse()
+            .map_err(|e: String| format!("{e}; or as the paper defines them: paper-1, paper-2, paper-3"))?;
+        Ok(StrategyChoice { strategy, paper })
+    }
+}
+
+impl StrategyChoice {
+    pub fn name(&self) -> String {
+        match (self.paper, self.strategy) {
+            (false, s) => s.name().to_string(),
+            (true, Strategy::MinimumTime) => "paper-1".into(),
+            (true, Strategy::ConstantSpeed) => "paper-2".into(),
+            (true, Strategy::CoastCruise) => "paper-3".into(),
+        }
+    }
+
+    /// The run's options: torpa's rules (service braking, strategy 3 up to 1.25 v_cruise), or
+    /// the paper's (strategy 1 brakes with the largest force P_max allows; 2 and 3 with the
+    /// given deceleration; 3 accelerates to v_max before coasting).
+    pub fn options(
+        &self,
+        base: SimOptions,
+        traction_share: f64,
+        brake_deceleration: Option<f64>,
+        vehicle: &Vehicle,
+    ) -> SimOptions {
+        let mut o = SimOptions { traction_share, ..base };
+        if self.paper {
+            o.brake = match self.strategy {
+                Strategy::MinimumTime => ddm::BrakeRule::MaxEffort,
+                _ => ddm::BrakeRule::Deceleration(brake_deceleration.unwrap_or(vehicle.service_deceleration_mps2)),
+            };
+            if self.strategy == Strategy::CoastCruise {
+                o.coast_band = f64::INFINITY;
+            }
+        } else if let Some(a) = brake_deceleration {
+            o.brake = ddm::BrakeRule::Deceleration(a);
+        }
+        o
+    }
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -36,13 +104,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Some(p) => Vehicle::load(p)?,
         None => Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?,
     };
-    let opts = SimOptions { dt_s: args.dt, ..Default::default() };
-    tracing::info!(track = %track.name, vehicle = %vehicle.name, strategy = args.strategy.name(), "simulating");
+    let opts = args.strategy.options(
+        SimOptions { dt_s: args.dt, ..Default::default() },
+        args.traction_share,
+        args.brake_deceleration,
+        &vehicle,
+    );
+    tracing::info!(track = %track.name, vehicle = %vehicle.name, strategy = %args.strategy.name(), "simulating");
     let started = Instant::now();
-    let result = ddm::simulate(&track, &vehicle, args.strategy, &opts)
+    let result = ddm::simulate(&track, &vehicle, args.strategy.strategy, &opts)
         .with_context(|| format!("simulating track {:?} with vehicle {:?}", track.id, vehicle.id))?;
     let elapsed = started.elapsed();
-    let summary = output::summary::Summary::new(&track, &vehicle, &result, &opts);
+    let mut summary = output::summary::Summary::new(&track, &vehicle, &result, &opts);
+    // The name the run was asked for: paper-1 … paper-3 say that the paper's rules were used.
+    summary.strategy = args.strategy.name();
     // The four outputs appear together or not at all: a full disk leaves the folder as it was
     // (and no folder where there was none).
     let existed = args.out.exists();

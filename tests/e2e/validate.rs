@@ -89,3 +89,26 @@ fn validate_reproduces_table_3_in_both_columns_and_says_where_table_1_cannot_be(
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("Table 1") && text.contains("DLR model column") && text.contains("paper's own model column"));
 }
+
+/// The paper's strategy 1 (braking with the largest force P_max allows) on the validation
+/// line meets Table 3's DLR figures within their tolerances too (issue 10, limits).
+#[test]
+fn the_papers_strategy_1_meets_the_dlr_figures() {
+    let out = crate::out_dir("paper-1");
+    let o = torpa(&["simulate", "--strategy", "paper-1", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["strategy"], "paper-1");
+    within(&s, "running_time_s", 5993.0, 0.03, "paper-1");
+    within(&s, "propulsion_energy_kwh", 564.7, 0.10, "paper-1");
+    within(&s, "total_energy_kwh", 971.8, 0.05, "paper-1");
+    within(&s, "fuel_l", 248.0, 0.10, "paper-1");
+    // Harder braking than the service deceleration: less time braking, so less running time
+    // than min-time's (5898 s), with the same limits.
+    assert!(s["running_time_s"].as_f64().unwrap() < 5898.0);
+    let o = torpa(&["simulate", "--strategy", "paper-4", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("paper-1, paper-2, paper-3"));
+    std::fs::remove_dir_all(out).unwrap();
+}

@@ -34,12 +34,12 @@ fn coasting_deceleration_follows_the_davis_law() {
     let v = test_vehicle((a, 0.0, c), 100.0, 1.0e6, "");
     let t = track(vec![vec![sub(50_000.0, 0.0, 200.0)]]);
     let profile = SectionProfile::new(&t.sections[0], v.length_m);
-    let envelope = Envelope::build(&profile, &v, f64::INFINITY, 2.0).unwrap();
+    let envelope = Envelope::build(&profile, &v, f64::INFINITY, 2.0, ddm::envelope::BrakeRule::Service).unwrap();
     let adc = ddm::driver::Adc {
         vehicle: &v,
         profile: &profile,
         envelope: &envelope,
-        params: ddm::driver::DriveParams { cruise_mps: f64::INFINITY },
+        params: ddm::driver::DriveParams { cruise_mps: f64::INFINITY, traction_share: 1.0 },
     };
     let mr = v.inertial_mass_kg();
     let v0 = 40.0;

@@ -115,3 +115,79 @@ fn the_validation_run_is_within_three_percent_of_the_dlr_running_time() {
     let t = r.running_time_s();
     assert!((t - 5993.0).abs() / 5993.0 < 0.03, "running time {t} s against the DLR model's 5993 s");
 }
+
+/// The paper's strategy 1 brakes with the largest force P_max allows (issue 10, item 7):
+/// F(v) = min(F_brake, P_max / v). On a flat track without resistance the braking distance
+/// from v0 has a closed form: above v1 = P/F the power-limited part, m_r·(v0³ − v1³)/(3P);
+/// below it the force-limited part, m_r·v1²/(2F).
+#[test]
+fn the_papers_braking_rule_gives_the_closed_form_braking_distance() {
+    let mut v = test_vehicle((0.0, 0.0, 0.0), 150.0, 1000.0, "");
+    // Below the adhesion of every speed up to 200 km/h (μ ≥ 0.19 of 100 t), so that the
+    // brake force, not adhesion, limits.
+    v.max_brake_force_n = 100e3;
+    let t = track(vec![vec![sub(5000.0, 0.0, 120.0)]]);
+    let profile = ddm::profile::SectionProfile::with_lead_in(&[], &t.sections[0], v.length_m);
+    let env = ddm::envelope::Envelope::build(&profile, &v, f64::INFINITY, 0.5, ddm::BrakeRule::MaxEffort).unwrap();
+    let (v0, p, f, mr) = (120.0 / 3.6, v.max_power_w, v.max_brake_force_n, v.inertial_mass_kg());
+    let v1 = p / f;
+    assert!(v1 < v0, "both parts are driven");
+    let closed = mr * (v0.powi(3) - v1.powi(3)) / (3.0 * p) + mr * v1 * v1 / (2.0 * f);
+    // Where the envelope leaves 120 km/h: the braking distance.
+    let start = (0..=10_000).map(|k| k as f64 * 0.5).find(|&s| env.speed_at(s) < v0 - 1e-9).unwrap();
+    let distance = 5000.0 - start;
+    assert!((distance / closed - 1.0).abs() < 0.005, "{distance:.1} m against {closed:.1} m");
+    // torpa's service braking (0.5 m/s² for this vehicle) needs v0²/(2a).
+    let service = ddm::envelope::Envelope::build(&profile, &v, f64::INFINITY, 0.5, ddm::BrakeRule::Service).unwrap();
+    let start = (0..=10_000).map(|k| k as f64 * 0.5).find(|&s| service.speed_at(s) < v0 - 1e-9).unwrap();
+    let closed = v0 * v0 / (2.0 * v.service_deceleration_mps2);
+    assert!(((5000.0 - start) / closed - 1.0).abs() < 0.005, "{} m against {closed:.1} m", 5000.0 - start);
+}
+
+/// The paper's strategy 3 accelerates to v_max before coasting (an infinite coast band);
+/// torpa's to 1.25 · v_cruise at most.
+#[test]
+fn the_papers_strategy_3_reaches_v_max_before_coasting() {
+    let v = test_vehicle((2000.0, 0.0, 5.0), 150.0, 1000.0, "");
+    let mut t = track(vec![vec![sub(12_000.0, 0.0, 140.0)]]);
+    let min = run(&t, &v, Strategy::MinimumTime, 1.0).running_time_s();
+    let mut drive = |band: f64, margin: f64| {
+        t.sections[0].track_time_s = Some(min * (1.0 + margin));
+        let opts = ddm::SimOptions { coast_band: band, ..Default::default() };
+        let r = ddm::simulate(&t, &v, Strategy::CoastCruise, &opts).unwrap();
+        check_invariants(&t, &v, &r);
+        let cruise = match r.sections[0].timing {
+            ddm::sim::Timing::Met { parameter_mps } => parameter_mps,
+            other => panic!("{band}: {other:?}"),
+        };
+        (r.sections[0].max_speed_mps, cruise)
+    };
+    // A margin coasting from v_max can take up: from 140 km/h against 2 kN + 5 v² N the train
+    // loses little speed, so the paper's rule meets only small margins (25 % arrives early
+    // even at the slowest cruise speed).
+    let (top, cruise) = drive(f64::INFINITY, 0.04);
+    assert!((top * 3.6 - 140.0).abs() < 0.5 && cruise < top, "the paper's: up to v_max, reached {} km/h", top * 3.6);
+    let (top, cruise) = drive(0.25, 0.25);
+    assert!(
+        (top / (1.25 * cruise) - 1.0).abs() < 0.01 && top * 3.6 < 139.0,
+        "torpa's: up to 1.25 v_cruise, {top} and {cruise}"
+    );
+}
+
+/// Strategies 2 and 3 drive with a given traction force: a share of the largest. On a flat
+/// track without resistance, below the power limit, the acceleration is share · F / m_r.
+#[test]
+fn a_traction_share_scales_the_tractive_force() {
+    let v = test_vehicle((0.0, 0.0, 0.0), 150.0, 1.0e5, "");
+    let t = track(vec![vec![sub(3000.0, 0.0, 100.0)]]);
+    for share in [1.0, 0.6, 0.25] {
+        let opts = ddm::SimOptions { traction_share: share, dt_s: 0.5, ..Default::default() };
+        let r = ddm::simulate(&t, &v, Strategy::MinimumTime, &opts).unwrap();
+        let s = r.series.as_ref().unwrap();
+        let k = (1..s.len()).find(|&i| s.v_mps[i] > 0.0).unwrap();
+        let expected = share * 150e3 / v.inertial_mass_kg();
+        assert!((s.a_mps2[k] / expected - 1.0).abs() < 1e-9, "share {share}: {} against {expected}", s.a_mps2[k]);
+    }
+    let bad = ddm::SimOptions { traction_share: 0.0, ..Default::default() };
+    assert!(matches!(ddm::simulate(&t, &v, Strategy::MinimumTime, &bad), Err(ddm::RunError::BadRules { .. })));
+}

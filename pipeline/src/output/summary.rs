@@ -17,7 +17,7 @@ pub struct Summary {
     pub track_name: String,
     pub vehicle_id: String,
     pub vehicle_name: String,
-    pub strategy: &'static str,
+    pub strategy: String,
     pub dt_s: f64,
     pub distance_m: f64,
     /// Sum of section running times (departure to arrival), dwell excluded.
@@ -221,7 +221,7 @@ impl Summary {
             track_name: track.name.clone(),
             vehicle_id: vehicle.id.clone(),
             vehicle_name: vehicle.name.clone(),
-            strategy: r.strategy.name(),
+            strategy: r.strategy.name().to_string(),
             dt_s: opts.dt_s,
             distance_m: r.distance_m(),
             running_time_s: r.running_time_s(),
