@@ -25,6 +25,11 @@ pub struct VehicleFile {
     pub braking: BrakingFile,
     pub performance: PerformanceFile,
     pub power: ArchitectureFile,
+    /// Towed carriages behind the powered unit (the paper's railway-carriage model): a
+    /// locomotive-hauled train is the locomotive's file with its coaches here. Empty for a
+    /// multiple unit.
+    #[serde(default, rename = "carriage")]
+    pub carriages: Vec<CarriageFile>,
     /// Key path (e.g. `mass.service_mass_kg`) → where the value comes from.
     #[serde(default)]
     pub sources: BTreeMap<String, String>,
@@ -49,6 +54,54 @@ pub struct DimensionsFile {
     pub seats: u32,
     #[serde(default)]
     pub cars: Option<u32>,
+}
+
+impl ResistanceFile {
+    /// The Davis form of this resistance for `mass_kg` on `axles` axles; `None` when the file
+    /// states neither form, or both.
+    fn resolve(&self, mass_kg: f64, axles: u32) -> Option<Resistance> {
+        let b = self.davis_b_n_per_mps.unwrap_or(0.0);
+        match (self.davis_a_n, self.rolling_coefficient) {
+            (Some(a), None) => Some(Resistance {
+                rolling_n: a,
+                bearing_n: 0.0,
+                bearing_n_per_mps: b,
+                drag_n_per_mps2: self.davis_c_n_per_mps2.unwrap_or(0.0),
+            }),
+            (None, Some(cr)) => Some(Resistance {
+                rolling_n: cr * mass_kg * G,
+                bearing_n: self.bearing_n_per_axle.unwrap_or(0.0) * f64::from(axles),
+                bearing_n_per_mps: b,
+                drag_n_per_mps2: 0.5 * self.air_density_kg_per_m3.unwrap_or(1.225) * self.drag_area_m2.unwrap_or(0.0),
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// A group of identical towed carriages (`[[carriage]]`): unpowered, braked by the driver
+/// control together with the powered unit (their friction brakes add to its brake force).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CarriageFile {
+    /// What they are, e.g. "n-Wagen Bnrz (2nd class)".
+    pub name: String,
+    /// How many of them.
+    pub count: u32,
+    /// Empty mass of one.
+    pub mass_kg: f64,
+    #[serde(default)]
+    pub payload_kg: f64,
+    pub rotating_mass_factor: f64,
+    pub length_m: f64,
+    pub axles: u32,
+    #[serde(default)]
+    pub seats: u32,
+    /// Its own running resistance in the train (as `[resistance]`: Davis, or rolling
+    /// coefficient with bearing and drag area).
+    pub resistance: ResistanceFile,
+    /// Largest force of its friction brakes.
+    pub brake_force_kn: f64,
 }
 
 /// Running resistance, either as Davis coefficients or from the parameters they derive from.
@@ -147,6 +200,30 @@ impl VehicleFile {
         if let Some(rho) = res.air_density_kg_per_m3 {
             v.push(r("resistance.air_density_kg_per_m3", rho, 0.5, false, 1.5));
         }
+        for c in &self.carriages {
+            v.push(r("carriage.count", f64::from(c.count), 1.0, false, 100.0));
+            v.push(r("carriage.mass_kg", c.mass_kg, 0.0, true, 2e5));
+            v.push(r("carriage.payload_kg", c.payload_kg, 0.0, false, 2e5));
+            v.push(r("carriage.rotating_mass_factor", c.rotating_mass_factor, 1.0, false, 1.5));
+            v.push(r("carriage.length_m", c.length_m, 0.0, true, 50.0));
+            v.push(r("carriage.axles", f64::from(c.axles), 1.0, false, 12.0));
+            v.push(r("carriage.brake_force_kn", c.brake_force_kn, 0.0, false, 1e3));
+            for (key, value, max) in [
+                ("carriage.resistance.davis_a_n", c.resistance.davis_a_n, 1e5),
+                ("carriage.resistance.davis_b_n_per_mps", c.resistance.davis_b_n_per_mps, 1e4),
+                ("carriage.resistance.davis_c_n_per_mps2", c.resistance.davis_c_n_per_mps2, 1e3),
+                ("carriage.resistance.rolling_coefficient", c.resistance.rolling_coefficient, 0.05),
+                ("carriage.resistance.bearing_n_per_axle", c.resistance.bearing_n_per_axle, 1e4),
+                ("carriage.resistance.drag_area_m2", c.resistance.drag_area_m2, 100.0),
+            ] {
+                if let Some(x) = value {
+                    v.push(r(key, x, 0.0, false, max));
+                }
+            }
+            if let Some(rho) = c.resistance.air_density_kg_per_m3 {
+                v.push(r("carriage.resistance.air_density_kg_per_m3", rho, 0.5, false, 1.5));
+            }
+        }
         for [speed, force] in &t.curve {
             v.push(r("traction.curve (speed km/h)", *speed, 0.0, false, 600.0));
             v.push(r("traction.curve (force kN)", *force, 0.0, false, 1e5));
@@ -177,6 +254,26 @@ pub struct Resistance {
 }
 
 impl Resistance {
+    /// Each term × `n` (n identical carriages).
+    pub fn times(&self, n: f64) -> Resistance {
+        Resistance {
+            rolling_n: self.rolling_n * n,
+            bearing_n: self.bearing_n * n,
+            bearing_n_per_mps: self.bearing_n_per_mps * n,
+            drag_n_per_mps2: self.drag_n_per_mps2 * n,
+        }
+    }
+
+    /// Term by term, the resistance of two vehicles coupled.
+    pub fn plus(&self, o: &Resistance) -> Resistance {
+        Resistance {
+            rolling_n: self.rolling_n + o.rolling_n,
+            bearing_n: self.bearing_n + o.bearing_n,
+            bearing_n_per_mps: self.bearing_n_per_mps + o.bearing_n_per_mps,
+            drag_n_per_mps2: self.drag_n_per_mps2 + o.drag_n_per_mps2,
+        }
+    }
+
     /// Rolling, bearing and drag at speed `v`.
     #[inline]
     pub fn parts(&self, v: f64) -> (f64, f64, f64) {
@@ -200,6 +297,8 @@ pub struct Vehicle {
     pub length_m: f64,
     pub axles: u32,
     pub driven_axles: u32,
+    /// Mass resting on the driven axles: the powered unit's, its axle loads equal.
+    pub adhesive_mass: f64,
     pub seats: u32,
     pub resistance: Resistance,
     pub max_force_n: f64,
@@ -262,38 +361,35 @@ impl Vehicle {
                 format!("= {}: expected 1 … axles ({})", d.driven_axles, d.axles),
             ));
         }
-        let r = &raw.resistance;
-        let resistance = match (r.davis_a_n, r.rolling_coefficient) {
-            (Some(a), None) => Resistance {
-                rolling_n: non_negative("resistance.davis_a_n", a)?,
-                bearing_n: 0.0,
-                bearing_n_per_mps: non_negative("resistance.davis_b_n_per_mps", r.davis_b_n_per_mps.unwrap_or(0.0))?,
-                drag_n_per_mps2: non_negative("resistance.davis_c_n_per_mps2", r.davis_c_n_per_mps2.unwrap_or(0.0))?,
-            },
-            (None, Some(cr)) => {
-                let air = r.air_density_kg_per_m3.unwrap_or(1.225);
-                Resistance {
-                    rolling_n: non_negative("resistance.rolling_coefficient", cr)? * mass * G,
-                    bearing_n: non_negative("resistance.bearing_n_per_axle", r.bearing_n_per_axle.unwrap_or(0.0))?
-                        * d.axles as f64,
-                    bearing_n_per_mps: non_negative(
-                        "resistance.davis_b_n_per_mps",
-                        r.davis_b_n_per_mps.unwrap_or(0.0),
-                    )?,
-                    drag_n_per_mps2: 0.5
-                        * air
-                        * non_negative("resistance.drag_area_m2", r.drag_area_m2.unwrap_or(0.0))?,
-                }
-            }
-            _ => {
-                return Err(err(
-                    "resistance",
-                    "expected either davis_a_n (with davis_b_n_per_mps, davis_c_n_per_mps2) or \
-                     rolling_coefficient (with bearing_n_per_axle, drag_area_m2), not both or neither"
-                        .into(),
-                ));
-            }
-        };
+        let either = "expected either davis_a_n (with davis_b_n_per_mps, davis_c_n_per_mps2) or \
+                      rolling_coefficient (with bearing_n_per_axle, drag_area_m2), not both or neither";
+        let unit_resistance = raw.resistance.resolve(mass, d.axles).ok_or_else(|| err("resistance", either.into()))?;
+        // The consist: the powered unit and its towed carriages, as one train in the equation
+        // of motion. Masses, lengths, axles, seats and resistances add up; the rotating-mass
+        // factor is the mass-weighted mean; adhesion is the powered unit's alone; the
+        // carriages' friction brakes add to the brake force the driver applies.
+        let unit_mass = mass;
+        let (mut mass, mut inertial, mut length, mut axles, mut seats) =
+            (unit_mass, unit_mass * rho, d.length_m, d.axles, d.seats);
+        let mut resistance = unit_resistance;
+        let mut carriage_brakes_n = 0.0;
+        for (k, c) in raw.carriages.iter().enumerate() {
+            let n = f64::from(c.count);
+            let m = c.mass_kg + c.payload_kg;
+            let r = c
+                .resistance
+                .resolve(m, c.axles)
+                .ok_or_else(|| err(&format!("carriage[{k}] ({}).resistance", c.name), either.into()))?;
+            mass += n * m;
+            inertial += n * m * c.rotating_mass_factor;
+            length += n * c.length_m;
+            axles += c.count * c.axles;
+            seats += c.count * c.seats;
+            resistance = resistance.plus(&r.times(n));
+            carriage_brakes_n += n * c.brake_force_kn * 1000.0;
+        }
+        let rho = inertial / mass;
+        let adhesive_mass = unit_mass * d.driven_axles as f64 / d.axles as f64;
         let mut curve: Vec<(f64, f64)> = Vec::with_capacity(raw.traction.curve.len());
         for (i, [v, f]) in raw.traction.curve.iter().copied().enumerate() {
             if v < 0.0 || f < 0.0 || curve.last().is_some_and(|&(pv, _)| v * KMH <= pv) {
@@ -305,16 +401,17 @@ impl Vehicle {
             curve.push((v * KMH, f * 1000.0));
         }
         let b = &raw.braking;
-        let all_axle_adhesion = crate::physics::adhesion_coefficient(0.0) * mass * G;
+        let all_axle_adhesion = crate::physics::adhesion_coefficient(0.0) * unit_mass * G;
         let vehicle = Vehicle {
             id: raw.id.clone(),
             name: raw.name.clone(),
             mass_kg: mass,
             rotating_mass_factor: rho,
-            length_m: d.length_m,
-            axles: d.axles,
+            length_m: length,
+            axles,
             driven_axles: d.driven_axles,
-            seats: d.seats,
+            adhesive_mass,
+            seats,
             resistance,
             max_force_n: positive("traction.max_force_kn", raw.traction.max_force_kn)? * 1000.0,
             max_power_w: positive("traction.max_power_kw", raw.traction.max_power_kw)? * 1000.0,
@@ -323,7 +420,7 @@ impl Vehicle {
             max_brake_force_n: match b.max_force_kn {
                 Some(f) => positive("braking.max_force_kn", f)? * 1000.0,
                 None => all_axle_adhesion,
-            },
+            } + carriage_brakes_n,
             dynamic_brake_force_n: non_negative("braking.dynamic_max_force_kn", b.dynamic_max_force_kn)? * 1000.0,
             dynamic_brake_power_w: non_negative("braking.dynamic_max_power_kw", b.dynamic_max_power_kw)? * 1000.0,
             max_speed_mps: positive("performance.max_speed_kmh", raw.performance.max_speed_kmh)? * KMH,
@@ -362,10 +459,10 @@ impl Vehicle {
         self.mass_kg * self.rotating_mass_factor
     }
 
-    /// Mass resting on the driven axles (equal axle loads).
+    /// Mass resting on the driven axles (the powered unit's, equal axle loads).
     #[inline]
     pub fn adhesive_mass_kg(&self) -> f64 {
-        self.mass_kg * self.driven_axles as f64 / self.axles as f64
+        self.adhesive_mass
     }
 
     /// The tractive effort diagram at speed `v`: the measured curve, or min(F_max, P_max / v).

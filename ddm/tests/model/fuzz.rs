@@ -88,10 +88,19 @@ proptest! {
 
     #[test]
     fn mutated_vehicle_files_load_and_drive_or_fail_clearly(
-        which in 0usize..7,
+        which in 0usize..8,
         edits in prop::collection::vec(edit(), 1..4),
     ) {
-        let names = ["vt612", "vt612-hybrid", "mireo-plus-h", "flirt-akku", "vt642-supercap", "mireo-emu", "s-bahn-481"];
+        let names = [
+            "vt612",
+            "vt612-hybrid",
+            "mireo-plus-h",
+            "flirt-akku",
+            "vt642-supercap",
+            "mireo-emu",
+            "s-bahn-481",
+            "br218-n-wagen",
+        ];
         let base = std::fs::read_to_string(root().join(format!("config/vehicles/{}.toml", names[which]))).unwrap();
         let text = apply(&base, &edits, toml_spans);
         within_limit(format!("{} {edits:?}", names[which]), move || {

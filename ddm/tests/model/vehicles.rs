@@ -11,6 +11,13 @@ fn leaf_keys(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
             let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
             match x {
                 toml::Value::Table(_) => leaf_keys(&key, x, out),
+                // An array of tables (`[[carriage]]`): each one's keys, sourced under the
+                // array's name (`carriage.mass_kg`).
+                toml::Value::Array(a) if a.iter().all(toml::Value::is_table) && !a.is_empty() => {
+                    for t in a {
+                        leaf_keys(&key, t, out);
+                    }
+                }
                 _ => out.push(key),
             }
         }
@@ -243,4 +250,46 @@ fn a_third_rail_unit_runs_on_the_conductor_rail_and_only_there() {
     let wire = track(vec![vec![rail(ddm::track::SupplyType::Overhead)]]);
     let e = ddm::simulate(&wire, &v, ddm::Strategy::MinimumTime, &Default::default()).unwrap_err();
     assert!(matches!(e, ddm::RunError::EnergyExhausted { section: 0, .. }), "{e}");
+}
+
+/// The railway-carriage model (issue 10, item 11): a locomotive with towed coaches is one
+/// train whose mass, inertia, length, axles, seats, resistance and brakes add up, with the
+/// locomotive's adhesion alone; on a long climb it settles at the speed where its wheel power
+/// meets the summed resistance, P / v = A + C·v² + M·g·sin α (a closed form).
+#[test]
+fn a_locomotive_hauled_train_adds_up_and_climbs_at_its_balancing_speed() {
+    let v = vehicle("br218-n-wagen");
+    let g = 9.80665;
+    let (loco, coach, n) = (78_500.0, 31_000.0, 4.0);
+    let mass = loco + n * coach;
+    assert_eq!(v.mass_kg, mass);
+    assert!((v.inertial_mass_kg() - (loco * 1.15 + n * coach * 1.04)).abs() < 1e-6);
+    assert!((v.length_m - (16.4 + n * 26.4)).abs() < 1e-9);
+    assert_eq!((v.axles, v.driven_axles, v.seats), (4 + 4 * 4, 4, 4 * 96));
+    assert_eq!(v.adhesive_mass_kg(), loco, "only the locomotive's axles are driven");
+    let (a, c) = (0.0024 * g * mass, 0.5 * 1.225 * (5.0 + n * 1.45));
+    assert!((v.resistance.total(0.0) - a).abs() < 1e-6 && (v.resistance.total(10.0) - a - 100.0 * c).abs() < 1e-6);
+    // The coaches' brakes add to the locomotive's (the adhesion of its 78.5 t at standstill).
+    let loco_brake = ddm::physics::adhesion_coefficient(0.0) * loco * g;
+    assert!((v.max_brake_force_n - (loco_brake + n * 31_000.0)).abs() < 1e-6);
+
+    // 20 km at +20 ‰, limit 140 km/h: P / v = A + C v² + M g sin α, solved by bisection.
+    let t = track(vec![vec![sub(20_000.0, 20.0, 140.0)]]);
+    let r = run(&t, &v, ddm::Strategy::MinimumTime, 0.5);
+    let grade = mass * g * (0.02f64).atan().sin();
+    let (mut lo, mut hi) = (1.0, 60.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if v.max_power_w / mid > a + c * mid * mid + grade { lo = mid } else { hi = mid }
+    }
+    let balancing = 0.5 * (lo + hi);
+    assert!(balancing < 140.0 / 3.6, "the climb, not the limit, sets the speed");
+    let s = r.series.as_ref().unwrap();
+    let at = (0..s.len()).find(|&i| s.s_m[i] >= 15_000.0).unwrap();
+    assert!(
+        (s.v_mps[at] / balancing - 1.0).abs() < 0.002,
+        "{:.2} km/h at 15 km against {:.2} km/h",
+        s.v_mps[at] * 3.6,
+        balancing * 3.6
+    );
 }

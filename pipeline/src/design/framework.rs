@@ -524,6 +524,7 @@ impl DesignSpace {
                 flywheel,
                 backup_brake: None,
             },
+            carriages: Vec::new(),
             sources: Default::default(),
         };
         // The wheel power is the lower of the traction drive's rating and what the sources
