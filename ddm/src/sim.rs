@@ -568,9 +568,21 @@ impl Run<'_> {
         if t_min > target_s + tolerance {
             return Ok((Timing::Infeasible { shortfall_s: t_min - target_s }, full, no_coast));
         }
+        // The slow end of the bracket: a speed no faster than the section's mean speed over the
+        // track time, so that its trial is certainly late and costs no more steps than the
+        // answer's — capped at p (strategy 2) or at (1 + band)·p (strategy 3), the train
+        // cannot average more. (A trial at 1 m/s cost twenty ordinary drives.) The paper's
+        // strategy 3 coasts from v_max at any p: there 1 m/s, to find out whether even the
+        // slowest cruise arrives early.
+        let mean_speed = profile.length_m / target_s;
+        let lo_speed = match strategy {
+            Strategy::ConstantSpeed => 0.95 * mean_speed,
+            _ if band.is_finite() => 0.95 * mean_speed / (1.0 + band),
+            _ => 1.0,
+        }
+        .clamp(0.1, top);
         // A trial that fails (a slow one can drain a storage with the auxiliaries before it
         // arrives) only bounds the search from below: its parameter is too slow to use.
-        let lo_speed = 1.0f64.min(top);
         let t_lo = trial(lo_speed).ok().map(|(t, _)| t);
         let finish = |p: f64, env: Option<Envelope>, full: Envelope| (env.unwrap_or(full), setup(p).1);
         if let Some(t_lo) = t_lo.filter(|t| *t < target_s) {
