@@ -31,8 +31,11 @@ pub struct SectionProfile {
     pub limit_mps: Vec<f64>,
     pub supply: Vec<(SupplyType, Option<f64>)>,
     pub train_length_m: f64,
-    /// Last subsection index found: look-ups move forward with the train, so most hit it.
+    /// Last subsection index found for the head and for the tail: look-ups move forward with
+    /// the train, so most hit their own (one shared hint flipped between the two ends of a
+    /// train that spans a subsection boundary, and each look-up searched).
     hint: std::cell::Cell<usize>,
+    tail_hint: std::cell::Cell<usize>,
 }
 
 impl SectionProfile {
@@ -71,6 +74,7 @@ impl SectionProfile {
             supply: Vec::with_capacity(n),
             train_length_m,
             hint: std::cell::Cell::new(0),
+            tail_hint: std::cell::Cell::new(0),
         };
         // Altitude and ∫ curve resistance are 0 at the start station: the lead-in is below 0.
         let curve_of = |sub: &Subsection| sub.curve_radius_m.map_or(0.0, curve_resistance_permille);
@@ -103,8 +107,13 @@ impl SectionProfile {
     /// Index of the subsection containing `x` (clamped to the first and last).
     #[inline]
     pub fn index_at(&self, x: f64) -> usize {
+        self.index_with(x, &self.hint)
+    }
+
+    #[inline]
+    fn index_with(&self, x: f64, hint: &std::cell::Cell<usize>) -> usize {
         let n = self.inclination.len();
-        let h = self.hint.get();
+        let h = hint.get();
         // The first and last subsections extend beyond the ends of the section.
         let above_start = h == 0 || self.bounds[h] <= x;
         let below_end = h + 1 == n || x < self.bounds[h + 1];
@@ -112,15 +121,15 @@ impl SectionProfile {
             return h;
         }
         let i = self.bounds[1..n].partition_point(|&b| b <= x);
-        self.hint.set(i);
+        hint.set(i);
         i
     }
 
     /// Altitude relative to the start and ∫ curve resistance ds at `x`; continued with the end
     /// subsections' values beyond the ends.
     #[inline]
-    fn cumulative_at(&self, x: f64) -> (f64, f64) {
-        let i = self.index_at(x);
+    fn cumulative_at(&self, x: f64, hint: &std::cell::Cell<usize>) -> (f64, f64) {
+        let i = self.index_with(x, hint);
         let dx = x - self.bounds[i];
         (self.altitude[i] + self.inclination[i] * dx, self.curve_cum[i] + self.curve_permille[i] * dx)
     }
@@ -133,8 +142,8 @@ impl SectionProfile {
             let i = self.index_at(head);
             return (self.inclination[i], self.curve_permille[i]);
         }
-        let (h1, c1) = self.cumulative_at(head);
-        let (h0, c0) = self.cumulative_at(head - l);
+        let (h1, c1) = self.cumulative_at(head, &self.hint);
+        let (h0, c0) = self.cumulative_at(head - l, &self.tail_hint);
         ((h1 - h0) / l, (c1 - c0) / l)
     }
 
