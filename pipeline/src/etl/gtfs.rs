@@ -405,6 +405,7 @@ mod tests {
                 && e.contains("line 2, arrival_time \"8:61:00\""),
             "{e}"
         );
+        std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
         // One broken time among good ones: a warning naming it; that call counts as having no
         // arrival, so its departure (09:11) stands in: median of 600 and 660 s.
         let one_bad = "trip_id,arrival_time,departure_time,stop_id,stop_sequence\n\
@@ -416,9 +417,7 @@ mod tests {
         assert!(w.contains("1 time(s) of rail trips are not H:MM:SS (first: line 6, arrival_time \"9:1O:00\")"), "{w}");
         assert_eq!(feed.patterns.len(), 1);
         assert_eq!(feed.patterns[0].running_s, vec![630.0, 540.0]);
-        for p in [path] {
-            std::fs::remove_dir_all(p.parent().unwrap()).unwrap();
-        }
+        std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
     }
 
     #[test]
