@@ -266,8 +266,8 @@ pub fn simulate(
         });
     }
     // Refused up front, with the figure, rather than aborting on an allocation.
+    let rows = if opts.record { expected_rows(track, opts) } else { 0 };
     if opts.record {
-        let rows = expected_rows(track, opts);
         let bytes = rows as f64 * ROW_BYTES;
         if bytes > RECORD_BUDGET_BYTES {
             return Err(RunError::TooLarge { rows, bytes, budget: RECORD_BUDGET_BYTES });
@@ -278,13 +278,13 @@ pub fn simulate(
         track,
         vehicle,
         opts: *opts,
-        series: opts.record.then(|| Timeseries::with_capacity(expected_rows(track, opts))),
+        series: opts.record.then(|| Timeseries::with_capacity(rows)),
         t: 0.0,
         s_offset: 0.0,
     };
     em.start_totals();
     if opts.record {
-        em.reserve_history(expected_rows(track, opts));
+        em.reserve_history(rows);
         run.record_start(&mut em);
     }
     let mut sections = Vec::with_capacity(track.sections.len());

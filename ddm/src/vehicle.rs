@@ -56,7 +56,48 @@ pub struct DimensionsFile {
     pub cars: Option<u32>,
 }
 
+/// The keys of a resistance's seven numbers, under `[resistance]` and under a carriage's.
+const UNIT_RESISTANCE_KEYS: [&str; 7] = [
+    "resistance.davis_a_n",
+    "resistance.davis_b_n_per_mps",
+    "resistance.davis_c_n_per_mps2",
+    "resistance.rolling_coefficient",
+    "resistance.bearing_n_per_axle",
+    "resistance.drag_area_m2",
+    "resistance.air_density_kg_per_m3",
+];
+const CARRIAGE_RESISTANCE_KEYS: [&str; 7] = [
+    "carriage.resistance.davis_a_n",
+    "carriage.resistance.davis_b_n_per_mps",
+    "carriage.resistance.davis_c_n_per_mps2",
+    "carriage.resistance.rolling_coefficient",
+    "carriage.resistance.bearing_n_per_axle",
+    "carriage.resistance.drag_area_m2",
+    "carriage.resistance.air_density_kg_per_m3",
+];
+
 impl ResistanceFile {
+    /// The ranges of the numbers it states, named by `keys` (in the field order). Running
+    /// resistance of any train up to 600 km/h stays below 1 MN: A up to 100 kN (a 10,000 t
+    /// train at 1 %), B up to 10 kN/(m/s), C up to 1 kN/(m/s)²; rolling coefficients of rail
+    /// vehicles are 0.0005–0.003, bearings a few hundred N, cd·A of a train ≤ 30 m², air
+    /// density 0.7 (high plateau) … 1.5 (cold sea level) [E].
+    fn ranges(&self, keys: [&'static str; 7]) -> Vec<Range> {
+        let values = [
+            (self.davis_a_n, 0.0, 1e5),
+            (self.davis_b_n_per_mps, 0.0, 1e4),
+            (self.davis_c_n_per_mps2, 0.0, 1e3),
+            (self.rolling_coefficient, 0.0, 0.05),
+            (self.bearing_n_per_axle, 0.0, 1e4),
+            (self.drag_area_m2, 0.0, 100.0),
+            (self.air_density_kg_per_m3, 0.5, 1.5),
+        ];
+        keys.into_iter()
+            .zip(values)
+            .filter_map(|(key, (value, min, max))| value.map(|value| Range { key, value, min, min_open: false, max }))
+            .collect()
+    }
+
     /// The Davis form of this resistance for `mass_kg` on `axles` axles; `None` when the file
     /// states neither form, or both.
     fn resolve(&self, mass_kg: f64, axles: u32) -> Option<Resistance> {
@@ -181,25 +222,7 @@ impl VehicleFile {
         if let Some(f) = b.max_force_kn {
             v.push(r("braking.max_force_kn", f, 0.0, true, 1e5));
         }
-        // Running resistance of any train up to 600 km/h stays below 1 MN: A up to 100 kN
-        // (a 10,000 t train at 1 %), B up to 10 kN/(m/s), C up to 1 kN/(m/s)².
-        for (key, value, max) in [
-            ("resistance.davis_a_n", res.davis_a_n, 1e5),
-            ("resistance.davis_b_n_per_mps", res.davis_b_n_per_mps, 1e4),
-            ("resistance.davis_c_n_per_mps2", res.davis_c_n_per_mps2, 1e3),
-            // Rolling coefficients of rail vehicles: 0.0005–0.003; bearings ≤ a few hundred N;
-            // cd·A of a train ≤ 30 m²; air density 0.7 (high plateau) … 1.5 (cold sea level).
-            ("resistance.rolling_coefficient", res.rolling_coefficient, 0.05),
-            ("resistance.bearing_n_per_axle", res.bearing_n_per_axle, 1e4),
-            ("resistance.drag_area_m2", res.drag_area_m2, 100.0),
-        ] {
-            if let Some(x) = value {
-                v.push(r(key, x, 0.0, false, max));
-            }
-        }
-        if let Some(rho) = res.air_density_kg_per_m3 {
-            v.push(r("resistance.air_density_kg_per_m3", rho, 0.5, false, 1.5));
-        }
+        v.extend(res.ranges(UNIT_RESISTANCE_KEYS));
         for c in &self.carriages {
             v.push(r("carriage.count", f64::from(c.count), 1.0, false, 100.0));
             v.push(r("carriage.mass_kg", c.mass_kg, 0.0, true, 2e5));
@@ -208,21 +231,7 @@ impl VehicleFile {
             v.push(r("carriage.length_m", c.length_m, 0.0, true, 50.0));
             v.push(r("carriage.axles", f64::from(c.axles), 1.0, false, 12.0));
             v.push(r("carriage.brake_force_kn", c.brake_force_kn, 0.0, false, 1e3));
-            for (key, value, max) in [
-                ("carriage.resistance.davis_a_n", c.resistance.davis_a_n, 1e5),
-                ("carriage.resistance.davis_b_n_per_mps", c.resistance.davis_b_n_per_mps, 1e4),
-                ("carriage.resistance.davis_c_n_per_mps2", c.resistance.davis_c_n_per_mps2, 1e3),
-                ("carriage.resistance.rolling_coefficient", c.resistance.rolling_coefficient, 0.05),
-                ("carriage.resistance.bearing_n_per_axle", c.resistance.bearing_n_per_axle, 1e4),
-                ("carriage.resistance.drag_area_m2", c.resistance.drag_area_m2, 100.0),
-            ] {
-                if let Some(x) = value {
-                    v.push(r(key, x, 0.0, false, max));
-                }
-            }
-            if let Some(rho) = c.resistance.air_density_kg_per_m3 {
-                v.push(r("carriage.resistance.air_density_kg_per_m3", rho, 0.5, false, 1.5));
-            }
+            v.extend(c.resistance.ranges(CARRIAGE_RESISTANCE_KEYS));
         }
         for [speed, force] in &t.curve {
             v.push(r("traction.curve (speed km/h)", *speed, 0.0, false, 600.0));
@@ -341,20 +350,10 @@ impl Vehicle {
         if let Some(bad) = raw.ranges().into_iter().find(|r| !r.holds()) {
             return Err(err(bad.key, bad.describe()));
         }
-        let positive = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(v) } else { Err(err(key, format!("= {v}: expected a value > 0"))) }
-        };
-        let non_negative = |key: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(err(key, format!("= {v}: expected a value ≥ 0"))) }
-        };
-        let mass = positive("mass.service_mass_kg", raw.mass.service_mass_kg)?
-            + non_negative("mass.payload_kg", raw.mass.payload_kg)?;
+        // Every number is within its range from here on (signs, NaN and units included).
+        let unit_mass = raw.mass.service_mass_kg + raw.mass.payload_kg;
         let rho = raw.mass.rotating_mass_factor;
-        if !(1.0..=1.5).contains(&rho) {
-            return Err(err("mass.rotating_mass_factor", format!("= {rho}: expected 1.0 … 1.5")));
-        }
         let d = &raw.dimensions;
-        positive("dimensions.length_m", d.length_m)?;
         if d.driven_axles == 0 || d.driven_axles > d.axles {
             return Err(err(
                 "dimensions.driven_axles",
@@ -363,12 +362,12 @@ impl Vehicle {
         }
         let either = "expected either davis_a_n (with davis_b_n_per_mps, davis_c_n_per_mps2) or \
                       rolling_coefficient (with bearing_n_per_axle, drag_area_m2), not both or neither";
-        let unit_resistance = raw.resistance.resolve(mass, d.axles).ok_or_else(|| err("resistance", either.into()))?;
+        let unit_resistance =
+            raw.resistance.resolve(unit_mass, d.axles).ok_or_else(|| err("resistance", either.into()))?;
         // The consist: the powered unit and its towed carriages, as one train in the equation
         // of motion. Masses, lengths, axles, seats and resistances add up; the rotating-mass
         // factor is the mass-weighted mean; adhesion is the powered unit's alone; the
         // carriages' friction brakes add to the brake force the driver applies.
-        let unit_mass = mass;
         let (mut mass, mut inertial, mut length, mut axles, mut seats) =
             (unit_mass, unit_mass * rho, d.length_m, d.axles, d.seats);
         let mut resistance = unit_resistance;
@@ -392,10 +391,10 @@ impl Vehicle {
         let adhesive_mass = unit_mass * d.driven_axles as f64 / d.axles as f64;
         let mut curve: Vec<(f64, f64)> = Vec::with_capacity(raw.traction.curve.len());
         for (i, [v, f]) in raw.traction.curve.iter().copied().enumerate() {
-            if v < 0.0 || f < 0.0 || curve.last().is_some_and(|&(pv, _)| v * KMH <= pv) {
+            if curve.last().is_some_and(|&(pv, _)| v * KMH <= pv) {
                 return Err(err(
                     &format!("traction.curve[{i}]"),
-                    format!("= [{v}, {f}]: expected speeds rising from ≥ 0 km/h and forces ≥ 0 kN"),
+                    format!("= [{v}, {f}]: expected speeds rising from point to point"),
                 ));
             }
             curve.push((v * KMH, f * 1000.0));
@@ -413,17 +412,14 @@ impl Vehicle {
             adhesive_mass,
             seats,
             resistance,
-            max_force_n: positive("traction.max_force_kn", raw.traction.max_force_kn)? * 1000.0,
-            max_power_w: positive("traction.max_power_kw", raw.traction.max_power_kw)? * 1000.0,
+            max_force_n: raw.traction.max_force_kn * 1000.0,
+            max_power_w: raw.traction.max_power_kw * 1000.0,
             traction_curve: curve,
-            service_deceleration_mps2: positive("braking.service_deceleration_mps2", b.service_deceleration_mps2)?,
-            max_brake_force_n: match b.max_force_kn {
-                Some(f) => positive("braking.max_force_kn", f)? * 1000.0,
-                None => all_axle_adhesion,
-            } + carriage_brakes_n,
-            dynamic_brake_force_n: non_negative("braking.dynamic_max_force_kn", b.dynamic_max_force_kn)? * 1000.0,
-            dynamic_brake_power_w: non_negative("braking.dynamic_max_power_kw", b.dynamic_max_power_kw)? * 1000.0,
-            max_speed_mps: positive("performance.max_speed_kmh", raw.performance.max_speed_kmh)? * KMH,
+            service_deceleration_mps2: b.service_deceleration_mps2,
+            max_brake_force_n: b.max_force_kn.map_or(all_axle_adhesion, |f| f * 1000.0) + carriage_brakes_n,
+            dynamic_brake_force_n: b.dynamic_max_force_kn * 1000.0,
+            dynamic_brake_power_w: b.dynamic_max_power_kw * 1000.0,
+            max_speed_mps: raw.performance.max_speed_kmh * KMH,
             architecture: Architecture::new(raw.power.clone())
                 .map_err(|e| err(&format!("power.{}", e.module), e.message))?,
             file: raw,

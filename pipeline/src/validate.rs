@@ -169,11 +169,14 @@ fn table1(design: &DesignConfig) -> anyhow::Result<Vec<Table1Row>> {
 }
 
 /// Drive the validation line; Table 3's figures, and the run for the efficiencies.
-fn drive(vehicle_text: &str, vehicle_name: &str) -> anyhow::Result<(Table3Figures, ddm::RunResult, String)> {
-    let track = ddm::track::read_track_str(crate::DEFAULT_TRACK, crate::DEFAULT_TRACK_NAME)?;
+fn drive(
+    track: &ddm::Track,
+    vehicle_text: &str,
+    vehicle_name: &str,
+) -> anyhow::Result<(Table3Figures, ddm::RunResult, ddm::Vehicle)> {
     let vehicle = ddm::Vehicle::from_toml(vehicle_text, vehicle_name)?;
     let opts = ddm::SimOptions::default();
-    let r = ddm::simulate(&track, &vehicle, ddm::Strategy::MinimumTime, &opts)
+    let r = ddm::simulate(track, &vehicle, ddm::Strategy::MinimumTime, &opts)
         .with_context(|| format!("simulating the validation line with {vehicle_name}"))?;
     let p = &vehicle.file.power;
     // Total energy as both of the paper's columns count it: the traction energy through the
@@ -188,7 +191,7 @@ fn drive(vehicle_text: &str, vehicle_name: &str) -> anyhow::Result<(Table3Figure
         total_energy_kwh: (r.books.wheel_traction_j / drive_efficiency + r.books.auxiliaries_j) / kwh,
         fuel_l: r.diesel_fuel_l,
     };
-    Ok((figures, r, vehicle.name.clone()))
+    Ok((figures, r, vehicle))
 }
 
 fn column(ours: Table3Figures, reference: Table3Figures, vehicle: String) -> Table3Column {
@@ -221,16 +224,16 @@ fn efficiency_in(r: &ddm::RunResult, state: ddm::DrivingState, chain: f64) -> Op
     (burnt > 0.0).then_some(out / burnt)
 }
 
-fn efficiency(r: &ddm::RunResult, vehicle_text: &str) -> anyhow::Result<Efficiency> {
-    let file: ddm::vehicle::VehicleFile = toml::from_str(vehicle_text)?;
-    let chain = file.power.diesel.as_ref().map_or(1.0, |d| d.chain_efficiency);
+fn efficiency(r: &ddm::RunResult, vehicle: &ddm::Vehicle) -> anyhow::Result<Efficiency> {
+    let diesel = vehicle.file.power.diesel.as_ref();
+    let chain = diesel.map_or(1.0, |d| d.chain_efficiency);
     let (acc, cruise) = (
         efficiency_in(r, ddm::DrivingState::Accelerate, chain).context("no accelerating steps with the engine on")?,
         efficiency_in(r, ddm::DrivingState::Cruise, chain).context("no cruising steps with the engine on")?,
     );
     let within = (acc - PAPER_EFFICIENCY.0).abs() <= EFFICIENCY_TOLERANCE_POINTS
         && (cruise - PAPER_EFFICIENCY.1).abs() <= EFFICIENCY_TOLERANCE_POINTS;
-    let curve = file.power.diesel.map(|d| d.efficiency_curve).unwrap_or_default();
+    let curve = diesel.map(|d| d.efficiency_curve.as_slice()).unwrap_or_default();
     let peak = curve.iter().map(|p| p[1]).fold(0.0, f64::max);
     let full = curve.last().map_or(0.0, |p| p[1]);
     let note = if within {
@@ -256,12 +259,16 @@ fn efficiency(r: &ddm::RunResult, vehicle_text: &str) -> anyhow::Result<Efficien
 
 fn report() -> anyhow::Result<Report> {
     let design = DesignConfig::parse(crate::optimize::embedded("design.toml"), "config/design.toml (embedded)")?;
-    let (dlr, _, dlr_vehicle) = drive(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
-    let (paper, paper_run, paper_vehicle) = drive(TORPA_PAPER_VEHICLE, TORPA_PAPER_VEHICLE_NAME)?;
+    let track = ddm::track::read_track_str(crate::DEFAULT_TRACK, crate::DEFAULT_TRACK_NAME)?;
+    let (dlr, _, dlr_vehicle) = drive(&track, crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
+    let (paper, paper_run, paper_vehicle) = drive(&track, TORPA_PAPER_VEHICLE, TORPA_PAPER_VEHICLE_NAME)?;
     Ok(Report {
         table1: table1(&design)?,
-        table3: Table3 { dlr: column(dlr, DLR, dlr_vehicle), torpa_paper: column(paper, TORPA_PAPER, paper_vehicle) },
-        diesel_efficiency: efficiency(&paper_run, TORPA_PAPER_VEHICLE)?,
+        diesel_efficiency: efficiency(&paper_run, &paper_vehicle)?,
+        table3: Table3 {
+            dlr: column(dlr, DLR, dlr_vehicle.name),
+            torpa_paper: column(paper, TORPA_PAPER, paper_vehicle.name),
+        },
     })
 }
 
