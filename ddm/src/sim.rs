@@ -338,7 +338,7 @@ pub fn simulate(
         run.s_offset += profile.length_m;
     }
     if let Some(series) = run.series.as_mut() {
-        series.modules = em.history_columns();
+        series.modules = em.take_history();
     }
     let diesel = em.modules.iter().find(|m| m.kind() == ModuleKind::Diesel);
     let fuel_j_per_l =

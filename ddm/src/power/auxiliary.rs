@@ -1,11 +1,21 @@
 //! Auxiliaries (lights, heating, air conditioning, compressors): a load on the bus, constant
 //! while running and (optionally) another value while standing.
 
-use super::{AuxiliaryFile, Column, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{AuxiliaryFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct AuxState {
     pub power_w: f64,
+}
+
+impl AuxState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 1] = ["auxiliaries_power_kw"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 1] {
+        let s = self;
+        [s.power_w / 1e3]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -13,7 +23,7 @@ pub struct Auxiliaries {
     running_w: f64,
     standstill_w: f64,
     pub state: AuxState,
-    pub history: History<AuxState>,
+    pub history: History<1>,
 }
 
 impl Auxiliaries {
@@ -22,7 +32,7 @@ impl Auxiliaries {
             running_w: f.power_kw * 1e3,
             standstill_w: f.standstill_power_kw.unwrap_or(f.power_kw) * 1e3,
             state: AuxState::default(),
-            history: History::default(),
+            history: History::new(AuxState::COLUMNS),
         }
     }
 
@@ -50,19 +60,5 @@ impl PowerModule for Auxiliaries {
     fn volume_m3(&self) -> f64 {
         0.0
     }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![self.history.column("auxiliaries_power_kw", |s| s.power_w / 1e3)]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!();
 }

@@ -2,7 +2,7 @@
 //! friction brake for what the dynamic brake cannot take at the wheel, and a braking
 //! resistor for what the bus cannot store or feed back.
 
-use super::{Column, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{Flow, History, Limits, ModuleKind, PowerModule, StepContext};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BackupBrakeState {
@@ -13,17 +13,32 @@ pub struct BackupBrakeState {
     pub energy_j: f64,
 }
 
-#[derive(Debug, Clone, Default)]
+impl BackupBrakeState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 1] = ["backup_brake_power_kw"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 1] {
+        let s = self;
+        [(s.bus_w + s.wheel_w) / 1e3]
+    }
+}
+
+#[derive(Debug, Clone)]
 pub struct BackupBrake {
     mass_kg: f64,
     volume_m3: f64,
     pub state: BackupBrakeState,
-    pub history: History<BackupBrakeState>,
+    pub history: History<1>,
 }
 
 impl BackupBrake {
     pub fn new(mass_kg: f64, volume_m3: f64) -> BackupBrake {
-        BackupBrake { mass_kg, volume_m3, ..Default::default() }
+        BackupBrake {
+            mass_kg,
+            volume_m3,
+            state: BackupBrakeState::default(),
+            history: History::new(BackupBrakeState::COLUMNS),
+        }
     }
 
     /// Friction braking at the wheel for this step (not through the bus).
@@ -46,25 +61,5 @@ impl PowerModule for BackupBrake {
         self.state.energy_j += taken * ctx.dt_s;
         Flow { bus_w: -taken, consumed_w: taken, ..Default::default() }
     }
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![self.history.column("backup_brake_power_kw", |s| (s.bus_w + s.wheel_w) / 1e3)]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }

@@ -2,7 +2,7 @@
 //! one-way efficiency follows a characteristic curve over the C-rate; the state of charge is
 //! the integral of the cell power and stays inside its window.
 
-use super::{BatteryFile, Column, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{BatteryFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
 use crate::physics::interpolate;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -12,6 +12,16 @@ pub struct BatteryState {
     pub cell_w: f64,
     pub bus_w: f64,
     pub c_rate: f64,
+}
+
+impl BatteryState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 3] = ["battery_power_kw", "battery_soc", "battery_c_rate"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 3] {
+        let s = self;
+        [s.bus_w / 1e3, s.soc, s.c_rate]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -30,7 +40,7 @@ pub struct Battery {
     mass_kg: f64,
     volume_m3: f64,
     pub state: BatteryState,
-    pub history: History<BatteryState>,
+    pub history: History<3>,
 }
 
 impl Battery {
@@ -61,7 +71,7 @@ impl Battery {
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
             state: BatteryState { soc: f.soc_initial, ..Default::default() },
-            history: History::default(),
+            history: History::new(BatteryState::COLUMNS),
         }
     }
 
@@ -151,31 +161,7 @@ impl PowerModule for Battery {
     fn soc(&self) -> Option<f64> {
         Some(self.state.soc)
     }
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![
-            self.history.column("battery_power_kw", |s| s.bus_w / 1e3),
-            self.history.column("battery_soc", |s| s.soc),
-            self.history.column("battery_c_rate", |s| s.c_rate),
-        ]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }
 
 #[cfg(test)]

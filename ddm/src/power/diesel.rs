@@ -2,7 +2,7 @@
 //! hydrodynamic transmission). The paper assumes a controller that holds the optimal operating
 //! point, so the efficiency depends on the requested power only: a load curve.
 
-use super::{Column, DieselFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{DieselFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
 use crate::physics::interpolate;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -14,6 +14,17 @@ pub struct DieselState {
     pub fuel_w: f64,
     pub efficiency: f64,
     pub fuel_used_l: f64,
+}
+
+impl DieselState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 5] =
+        ["diesel_power_kw", "diesel_fuel_power_kw", "diesel_efficiency", "diesel_on", "diesel_fuel_l"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 5] {
+        let s = self;
+        [s.power_w / 1e3, s.fuel_w / 1e3, s.efficiency, f64::from(u8::from(s.on)), s.fuel_used_l]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -30,7 +41,7 @@ pub struct Diesel {
     volume_m3: f64,
     stop_allowed: bool,
     pub state: DieselState,
-    pub history: History<DieselState>,
+    pub history: History<5>,
 }
 
 impl Diesel {
@@ -48,7 +59,7 @@ impl Diesel {
             volume_m3: f.volume_m3,
             stop_allowed: true,
             state: DieselState { on: true, time_in_state_s: f64::INFINITY, ..Default::default() },
-            history: History::default(),
+            history: History::new(DieselState::COLUMNS),
         }
     }
 
@@ -100,33 +111,7 @@ impl PowerModule for Diesel {
     fn restart_delay_s(&self) -> f64 {
         if self.start_stop { self.min_off_time_s } else { 0.0 }
     }
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![
-            self.history.column("diesel_power_kw", |s| s.power_w / 1e3),
-            self.history.column("diesel_fuel_power_kw", |s| s.fuel_w / 1e3),
-            self.history.column("diesel_efficiency", |s| s.efficiency),
-            self.history.column("diesel_on", |s| f64::from(u8::from(s.on))),
-            self.history.column("diesel_fuel_l", |s| s.fuel_used_l),
-        ]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }
 
 impl Diesel {

@@ -1,7 +1,7 @@
 //! External power supply (EPS): overhead line (AC or DC), third rail, and stationary charging
 //! during a section's stationary time. Available only where the track (or station) offers it.
 
-use super::{Column, ExternalFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{ExternalFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
 use crate::track::SupplyType;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -14,6 +14,14 @@ pub struct ExternalState {
     pub energy_out_j: f64,
 }
 
+impl ExternalState {
+    /// This state as the time series records it (output units); the column is named for the
+    /// supply (`<kind>_power_kw`).
+    pub fn row(&self) -> [f64; 1] {
+        [self.bus_w / 1e3]
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct ExternalSupply {
     kind: ModuleKind,
@@ -23,7 +31,7 @@ pub struct ExternalSupply {
     mass_kg: f64,
     volume_m3: f64,
     pub state: ExternalState,
-    pub history: History<ExternalState>,
+    pub history: History<1>,
 }
 
 impl ExternalSupply {
@@ -37,7 +45,11 @@ impl ExternalSupply {
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
             state: ExternalState::default(),
-            history: History::default(),
+            history: History::new([match kind {
+                ModuleKind::Overhead => "overhead_line_power_kw",
+                ModuleKind::ThirdRail => "third_rail_power_kw",
+                _ => "stationary_charging_power_kw",
+            }]),
         }
     }
 
@@ -84,27 +96,5 @@ impl PowerModule for ExternalSupply {
         }
         Flow { bus_w, loss_w: (supply_w - bus_w).abs(), external_w: supply_w, ..Default::default() }
     }
-
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        let n = self.kind.name();
-        vec![self.history.column(&format!("{n}_power_kw"), |s| s.bus_w / 1e3)]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }

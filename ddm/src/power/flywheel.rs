@@ -2,13 +2,23 @@
 //! generator through a converter. Spinning losses P = k·ω² (air and bearings) run all the
 //! time, also at standstill; charge and discharge pass the one-way efficiency.
 
-use super::{Column, Flow, FlywheelFile, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{Flow, FlywheelFile, History, Limits, ModuleKind, PowerModule, StepContext};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FlywheelState {
     pub speed_rad_s: f64,
     pub bus_w: f64,
     pub spin_loss_w: f64,
+}
+
+impl FlywheelState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 2] = ["flywheel_power_kw", "flywheel_speed_rpm"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 2] {
+        let s = self;
+        [s.bus_w / 1e3, s.speed_rad_s / RPM]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -22,7 +32,7 @@ pub struct Flywheel {
     mass_kg: f64,
     volume_m3: f64,
     pub state: FlywheelState,
-    pub history: History<FlywheelState>,
+    pub history: History<2>,
 }
 
 const RPM: f64 = std::f64::consts::PI / 30.0;
@@ -39,7 +49,7 @@ impl Flywheel {
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
             state: FlywheelState { speed_rad_s: f.speed_initial_rpm * RPM, ..Default::default() },
-            history: History::default(),
+            history: History::new(FlywheelState::COLUMNS),
         }
     }
 
@@ -87,28 +97,5 @@ impl PowerModule for Flywheel {
         let w = self.state.speed_rad_s;
         Some(((w * w - self.w_min * self.w_min) / (self.w_max * self.w_max - self.w_min * self.w_min)).clamp(0.0, 1.0))
     }
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![
-            self.history.column("flywheel_power_kw", |s| s.bus_w / 1e3),
-            self.history.column("flywheel_speed_rpm", |s| s.speed_rad_s / RPM),
-        ]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }

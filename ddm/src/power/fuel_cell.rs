@@ -2,7 +2,7 @@
 //! efficiency against load; its power is set by the energy manager from the buffer's state of
 //! charge. Hydrogen is counted in kg at its lower heating value.
 
-use super::{Column, Flow, FuelCellFile, History, Limits, ModuleKind, PowerModule, StepContext};
+use super::{Flow, FuelCellFile, History, Limits, ModuleKind, PowerModule, StepContext};
 use crate::physics::interpolate;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -11,6 +11,16 @@ pub struct FuelCellState {
     pub power_w: f64,
     pub hydrogen_w: f64,
     pub hydrogen_used_kg: f64,
+}
+
+impl FuelCellState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 2] = ["fuel_cell_power_kw", "fuel_cell_hydrogen_kg"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 2] {
+        let s = self;
+        [s.power_w / 1e3, s.hydrogen_used_kg]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -25,7 +35,7 @@ pub struct FuelCell {
     mass_kg: f64,
     volume_m3: f64,
     pub state: FuelCellState,
-    pub history: History<FuelCellState>,
+    pub history: History<2>,
 }
 
 impl FuelCell {
@@ -41,7 +51,7 @@ impl FuelCell {
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
             state: FuelCellState::default(),
-            history: History::default(),
+            history: History::new(FuelCellState::COLUMNS),
         }
     }
 
@@ -105,29 +115,5 @@ impl PowerModule for FuelCell {
         self.state.hydrogen_used_kg += h2_w * ctx.dt_s / self.h2_j_per_kg;
         Flow { bus_w: p, loss_w: h2_w - p, fuel_w: h2_w, ..Default::default() }
     }
-
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![
-            self.history.column("fuel_cell_power_kw", |s| s.power_w / 1e3),
-            self.history.column("fuel_cell_hydrogen_kg", |s| s.hydrogen_used_kg),
-        ]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }

@@ -595,28 +595,24 @@ impl EnergyManager {
         let _ = self.take_totals();
     }
 
-    pub fn clear_history(&mut self) {
-        for m in &mut self.modules {
-            m.clear_history();
-        }
-        self.aux.clear_history();
-        self.bbs.clear_history();
+    /// Every module's history (modules, auxiliaries, backup brake).
+    fn histories(&mut self) -> impl Iterator<Item = &mut dyn super::Recorder> {
+        let aux: &mut dyn super::Recorder = self.aux.history_mut();
+        let bbs: &mut dyn super::Recorder = self.bbs.history_mut();
+        self.modules.iter_mut().map(|m| m.history_mut()).chain([aux, bbs])
     }
 
-    /// History columns of every module.
-    pub fn history_columns(&self) -> Vec<super::Column> {
-        let mut cols: Vec<super::Column> = self.modules.iter().flat_map(|m| m.history_columns()).collect();
-        cols.extend(self.aux.history_columns());
-        cols.extend(self.bbs.history_columns());
-        cols
+    pub fn clear_history(&mut self) {
+        self.histories().for_each(|h| h.clear());
+    }
+
+    /// The history columns of every module, moved out (modules, auxiliaries, backup brake).
+    pub fn take_history(&mut self) -> Vec<super::Column> {
+        self.histories().flat_map(|h| h.take_columns()).collect()
     }
 
     pub fn reserve_history(&mut self, steps: usize) {
-        for m in &mut self.modules {
-            m.reserve_history(steps);
-        }
-        self.aux.reserve_history(steps);
-        self.bbs.reserve_history(steps);
+        self.histories().for_each(|h| h.reserve(steps));
     }
 
     /// Record the current state of every module without stepping (e.g. the start).

@@ -227,13 +227,10 @@ pub trait PowerModule: Send + Sync + std::fmt::Debug {
     }
     fn mass_kg(&self) -> f64;
     fn volume_m3(&self) -> f64;
-    /// Append the current state to the history.
+    /// Append the current state to the history, as the time series' values.
     fn record(&mut self);
-    fn clear_history(&mut self);
-    /// Make room for `steps` more entries (one allocation instead of many).
-    fn reserve_history(&mut self, steps: usize);
-    /// The history as named, unit-suffixed columns.
-    fn history_columns(&self) -> Vec<Column>;
+    /// The recorded columns, whatever their number (cleared, reserved, taken by the manager).
+    fn history_mut(&mut self) -> &mut dyn Recorder;
     fn box_clone(&self) -> Box<dyn PowerModule>;
 }
 
@@ -243,27 +240,87 @@ impl Clone for Box<dyn PowerModule> {
     }
 }
 
-/// A recorded history of a module's `State`, one entry per step.
+/// A module's recorded past: `N` named, unit-suffixed columns, one value each per step.
+///
+/// A module's `record` pushes its `State` as one row of output values (its state type's
+/// `row`, next to the `COLUMNS` naming them): each value is written once, where a history of
+/// `State`s would be written, then read and written again as columns at the end of the run.
 ///
 /// Cloning a module clones its state, not its recorded past: a clone is a what-if copy (the
 /// timed strategies try several speeds from the same state), and copying the past would make
 /// every trial cost as much as the run so far.
-#[derive(Debug, Default)]
-pub struct History<S> {
-    pub states: Vec<S>,
+#[derive(Debug)]
+pub struct History<const N: usize> {
+    names: [&'static str; N],
+    columns: [Vec<f64>; N],
 }
 
-impl<S> Clone for History<S> {
+impl<const N: usize> History<N> {
+    pub fn new(names: [&'static str; N]) -> History<N> {
+        History { names, columns: std::array::from_fn(|_| Vec::new()) }
+    }
+    #[inline]
+    pub fn push(&mut self, row: [f64; N]) {
+        for (column, value) in self.columns.iter_mut().zip(row) {
+            column.push(value);
+        }
+    }
+}
+
+impl<const N: usize> Clone for History<N> {
     fn clone(&self) -> Self {
-        History { states: Vec::new() }
+        History::new(self.names)
     }
 }
 
-impl<S: Copy> History<S> {
-    pub fn push(&mut self, s: S) {
-        self.states.push(s);
+/// What the energy manager does with a module's history, whatever its width.
+pub trait Recorder {
+    fn clear(&mut self);
+    /// Make room for `steps` more rows (one allocation instead of many).
+    fn reserve(&mut self, steps: usize);
+    /// The columns recorded so far, moved out (the history is left empty).
+    fn take_columns(&mut self) -> Vec<Column>;
+}
+
+impl<const N: usize> Recorder for History<N> {
+    fn clear(&mut self) {
+        self.columns.iter_mut().for_each(Vec::clear);
     }
-    pub fn column(&self, name: &str, f: impl Fn(&S) -> f64) -> Column {
-        Column { name: name.to_string(), values: self.states.iter().map(f).collect() }
+    fn reserve(&mut self, steps: usize) {
+        self.columns.iter_mut().for_each(|c| c.reserve(steps));
+    }
+    fn take_columns(&mut self) -> Vec<Column> {
+        self.names
+            .iter()
+            .zip(&mut self.columns)
+            .map(|(name, values)| Column { name: (*name).to_string(), values: std::mem::take(values) })
+            .collect()
     }
 }
+
+/// The plumbing every power module repeats, written once: recording its `state` (whose
+/// `row()` gives the values) in its `history`, a boxed clone, and — with `mass, volume` —
+/// its `mass_kg` and `volume_m3` fields. Used inside `impl PowerModule for …`.
+macro_rules! module_plumbing {
+    () => {
+        fn record(&mut self) {
+            self.history.push(self.state.row());
+        }
+        fn history_mut(&mut self) -> &mut dyn $crate::power::Recorder {
+            &mut self.history
+        }
+        fn box_clone(&self) -> Box<dyn $crate::power::PowerModule> {
+            Box::new(self.clone())
+        }
+    };
+    (mass, volume) => {
+        $crate::power::module_plumbing!();
+        fn mass_kg(&self) -> f64 {
+            self.mass_kg
+        }
+        fn volume_m3(&self) -> f64 {
+            self.volume_m3
+        }
+    };
+}
+pub(crate) use module_plumbing;

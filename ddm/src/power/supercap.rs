@@ -2,7 +2,7 @@
 //! R_ESR (wires, contacts) and a parallel insulation resistance R_ISO (self-discharge),
 //! behind a DC/DC converter (paper, Figure 5). E = ½·C·V².
 
-use super::{Column, Flow, History, Limits, ModuleKind, PowerModule, StepContext, SupercapFile};
+use super::{Flow, History, Limits, ModuleKind, PowerModule, StepContext, SupercapFile};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SupercapState {
@@ -11,6 +11,17 @@ pub struct SupercapState {
     pub bus_w: f64,
     pub esr_loss_w: f64,
     pub leak_w: f64,
+}
+
+impl SupercapState {
+    /// The columns a history records, in the order of [`row`](Self::row).
+    pub const COLUMNS: [&'static str; 3] =
+        ["supercapacitor_power_kw", "supercapacitor_voltage_v", "supercapacitor_current_a"];
+    /// This state as the time series records it (output units).
+    pub fn row(&self) -> [f64; 3] {
+        let s = self;
+        [s.bus_w / 1e3, s.voltage_v, s.current_a]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -25,7 +36,7 @@ pub struct Supercapacitor {
     mass_kg: f64,
     volume_m3: f64,
     pub state: SupercapState,
-    pub history: History<SupercapState>,
+    pub history: History<3>,
 }
 
 impl Supercapacitor {
@@ -41,7 +52,7 @@ impl Supercapacitor {
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
             state: SupercapState { voltage_v: f.voltage_initial_v, ..Default::default() },
-            history: History::default(),
+            history: History::new(SupercapState::COLUMNS),
         }
     }
 
@@ -120,29 +131,5 @@ impl PowerModule for Supercapacitor {
         let v = self.state.voltage_v;
         Some(((v * v - self.v_min * self.v_min) / (self.v_max * self.v_max - self.v_min * self.v_min)).clamp(0.0, 1.0))
     }
-    fn mass_kg(&self) -> f64 {
-        self.mass_kg
-    }
-    fn volume_m3(&self) -> f64 {
-        self.volume_m3
-    }
-    fn record(&mut self) {
-        self.history.push(self.state);
-    }
-    fn clear_history(&mut self) {
-        self.history.states.clear();
-    }
-    fn reserve_history(&mut self, steps: usize) {
-        self.history.states.reserve(steps);
-    }
-    fn history_columns(&self) -> Vec<Column> {
-        vec![
-            self.history.column("supercapacitor_power_kw", |s| s.bus_w / 1e3),
-            self.history.column("supercapacitor_voltage_v", |s| s.voltage_v),
-            self.history.column("supercapacitor_current_a", |s| s.current_a),
-        ]
-    }
-    fn box_clone(&self) -> Box<dyn PowerModule> {
-        Box::new(self.clone())
-    }
+    super::module_plumbing!(mass, volume);
 }
