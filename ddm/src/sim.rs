@@ -164,6 +164,11 @@ const ROW_BYTES: f64 = (13.0 + 10.0) * 8.0 + 8.0;
 /// quarter of a 16 GB machine; the 129.7 km validation run takes ≈ 1.7 MB].
 pub const RECORD_BUDGET_BYTES: f64 = 4.0e9;
 
+/// Where the running time's slope is not known (the slow end of the bracket failed), the timed
+/// strategies' search ends when its bracket on the speed parameter is this narrow, relative to
+/// the parameter [E: 0.01 %, below any speed a driver or a time table can tell].
+const P_RESOLUTION: f64 = 1e-4;
+
 /// A generous guess of the number of rows a run records, to allocate once.
 fn expected_rows(track: &Track, opts: &SimOptions) -> usize {
     let running: f64 = track.sections.iter().map(|s| s.track_time_s.unwrap_or(s.length_m() / 12.0) * 1.2 + 60.0).sum();
@@ -557,6 +562,8 @@ impl Run<'_> {
             _ if band.is_infinite() => (f64::INFINITY, DriveParams { cruise_mps: p, traction_share: share }),
             _ => (p * (1.0 + band), DriveParams { cruise_mps: p, traction_share: share }),
         };
+        // One trial drive with parameter p on a what-if copy of the energy system: the running
+        // time, and the capped envelope it drove (None: the full one).
         let mut trial = |p: f64| -> Result<(f64, Option<Envelope>), RunError> {
             let mut scratch = em.clone();
             let (cap, params) = setup(p);
@@ -583,17 +590,30 @@ impl Run<'_> {
         .clamp(0.1, top);
         // A trial that fails (a slow one can drain a storage with the auxiliaries before it
         // arrives) only bounds the search from below: its parameter is too slow to use.
-        let t_lo = trial(lo_speed).ok().map(|(t, _)| t);
+        let lo = trial(lo_speed).ok();
         let finish = |p: f64, env: Option<Envelope>, full: Envelope| (env.unwrap_or(full), setup(p).1);
-        if let Some(t_lo) = t_lo.filter(|t| *t < target_s) {
-            let (env, params) = finish(lo_speed, trial(lo_speed)?.1, full);
+        if let Some((t_lo, env)) = lo.as_ref().filter(|(t, _)| *t < target_s) {
+            let (env, params) = finish(lo_speed, env.clone(), full);
             return Ok((Timing::Early { margin_s: target_s - t_lo }, env, params));
         }
-        // Illinois false position on T(p) − target, bracketed by [lo_speed, top]; bisection
-        // while the slow end is a failed trial (no value to interpolate with).
-        let (mut a, mut fa) = (lo_speed, t_lo.map(|t| t - target_s));
-        let (mut b, mut fb) = (top, t_min - target_s);
-        let mut best = (b, fb.abs());
+        // Illinois false position on T − target as a function of q = 1/p, bracketed by
+        // [1/top, 1/lo_speed]: the running time is nearly linear in 1/p (length over speed,
+        // plus the time to accelerate and brake), so the secant is close from the first step.
+        // Bisection while the slow end is a failed trial (no value to interpolate with).
+        // The running time is not continuous in p (with 1 s steps it jumps by up to a step
+        // where the step count changes, and where a coasting phase starts before or after a
+        // restriction): where a jump straddles the track time, no p meets it. The search then
+        // ends once the bracket is so narrow that the running time's slope across the whole
+        // first bracket would change it by less than the tolerance — what is left is the jump —
+        // or, without that slope, narrower than `P_RESOLUTION` of p; with the closest trial.
+        let (mut a, mut fa) = (1.0 / lo_speed, lo.map(|(t, _)| t - target_s));
+        let (mut b, mut fb) = (1.0 / top, t_min - target_s);
+        let slope = fa.map(|fa| (fa - fb) / (a - b)).filter(|k| k.is_finite() && *k > 0.0);
+        let narrow = |a: f64, b: f64| match slope {
+            Some(k) => (a - b).abs() * k <= tolerance,
+            None => (a - b).abs() <= P_RESOLUTION * a.min(b),
+        };
+        let mut best: (f64, f64, Option<Envelope>) = (top, fb.abs(), None);
         let mut side = 0i8;
         for _ in 0..60 {
             let c = match fa {
@@ -601,20 +621,22 @@ impl Run<'_> {
                 _ => 0.5 * (a + b),
             };
             let c = if c.is_finite() && c > a.min(b) && c < a.max(b) { c } else { 0.5 * (a + b) };
-            let Ok((tc, _)) = trial(c) else {
+            let narrow = narrow(a, b);
+            let Ok((tc, env)) = trial(1.0 / c) else {
                 a = c;
                 fa = None;
                 side = 0;
-                if (b - a).abs() < 1e-6 {
+                if narrow {
                     break;
                 }
                 continue;
             };
             let fc = tc - target_s;
+            let done = fc.abs() <= tolerance || narrow;
             if fc.abs() < best.1 {
-                best = (c, fc.abs());
+                best = (1.0 / c, fc.abs(), env);
             }
-            if fc.abs() <= tolerance || (b - a).abs() < 1e-6 {
+            if done {
                 break;
             }
             if (fc > 0.0) == (fb > 0.0) {
@@ -633,8 +655,7 @@ impl Run<'_> {
                 side = -1;
             }
         }
-        let p = best.0;
-        let env = trial(p)?.1;
+        let (p, _, env) = best;
         let (env, params) = finish(p, env, full);
         Ok((Timing::Met { parameter_mps: p }, env, params))
     }
