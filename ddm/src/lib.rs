@@ -24,6 +24,7 @@ pub mod physics;
 pub mod power;
 pub mod profile;
 pub mod sim;
+mod spare;
 pub mod track;
 pub mod vehicle;
 

@@ -177,8 +177,9 @@ fn expected_rows(track: &Track, opts: &SimOptions) -> usize {
 }
 
 impl Timeseries {
+    /// Room for `n` rows (the columns are taken from the thread's spare buffers, `spare`).
     pub fn with_capacity(n: usize) -> Timeseries {
-        let v = || Vec::with_capacity(n);
+        let v = || crate::spare::take(n);
         Timeseries {
             t_s: v(),
             s_m: v(),
@@ -204,6 +205,31 @@ impl Timeseries {
     }
     pub fn is_empty(&self) -> bool {
         self.t_s.is_empty()
+    }
+}
+
+/// A dropped time series gives its number columns to the thread's spare buffers, for the next
+/// recorded run (`spare`: their pages are not faulted in again).
+impl Drop for Timeseries {
+    fn drop(&mut self) {
+        let numbers = [
+            &mut self.t_s,
+            &mut self.s_m,
+            &mut self.v_mps,
+            &mut self.a_mps2,
+            &mut self.v_limit_mps,
+            &mut self.f_traction_n,
+            &mut self.f_brake_n,
+            &mut self.f_gradient_n,
+            &mut self.f_rolling_n,
+            &mut self.f_bearing_n,
+            &mut self.f_drag_n,
+            &mut self.f_curve_n,
+            &mut self.p_wheel_w,
+        ];
+        for column in numbers.into_iter().chain(self.modules.iter_mut().map(|c| &mut c.values)) {
+            crate::spare::give(std::mem::take(column));
+        }
     }
 }
 

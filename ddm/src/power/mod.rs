@@ -287,7 +287,13 @@ impl<const N: usize> Recorder for History<N> {
         self.columns.iter_mut().for_each(Vec::clear);
     }
     fn reserve(&mut self, steps: usize) {
-        self.columns.iter_mut().for_each(|c| c.reserve(steps));
+        for c in &mut self.columns {
+            if c.is_empty() && c.capacity() < steps {
+                crate::spare::give(std::mem::replace(c, crate::spare::take(steps)));
+            } else {
+                c.reserve(steps);
+            }
+        }
     }
     fn take_columns(&mut self) -> Vec<Column> {
         self.names

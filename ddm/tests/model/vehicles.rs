@@ -293,3 +293,21 @@ fn a_locomotive_hauled_train_adds_up_and_climbs_at_its_balancing_speed() {
         balancing * 3.6
     );
 }
+
+/// A recorded run reuses the buffers of the last one dropped on its thread (`spare`); reuse
+/// must not change a value. The hybrid records the most module columns of the library.
+#[test]
+fn a_run_recorded_into_reused_buffers_equals_the_first() {
+    let t = ulm_track();
+    let v = vehicle("vt612-hybrid");
+    let first = run(&t, &v, ddm::Strategy::MinimumTime, 1.0);
+    let expected = first.series.clone().expect("recorded");
+    drop(first);
+    // A shorter run in between leaves its own (shorter) columns behind.
+    let short = track(vec![vec![sub(3000.0, 5.0, 100.0)]]);
+    drop(run(&short, &v, ddm::Strategy::MinimumTime, 1.0));
+    let again = run(&t, &v, ddm::Strategy::MinimumTime, 1.0);
+    let s = again.series.as_ref().expect("recorded");
+    assert!(s.len() > 1000);
+    assert_eq!(s, &expected);
+}
