@@ -788,3 +788,82 @@ pub fn write_track_string(track: &Track) -> String {
 pub fn write_track(track: &Track, path: &Path) -> std::io::Result<()> {
     crate::atomic::write(path, write_track_string(track).as_bytes())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::{BTreeMap, BTreeSet};
+
+    use quick_xml::events::Event;
+
+    use super::{SCHEMA_ELEMENTS, schema_attributes};
+
+    /// Every element of track.xsd with its attributes (name → required), read from the schema
+    /// itself: an attribute belongs to the innermost `xs:element` open around it.
+    fn xsd_attributes() -> BTreeMap<String, BTreeMap<String, bool>> {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/schema/track.xsd");
+        let text = std::fs::read_to_string(&path).expect("data/schema/track.xsd");
+        let mut reader = quick_xml::Reader::from_str(&text);
+        let mut open: Vec<String> = Vec::new();
+        let mut out: BTreeMap<String, BTreeMap<String, bool>> = BTreeMap::new();
+        let attr = |e: &quick_xml::events::BytesStart, key: &str| {
+            e.attributes()
+                .flatten()
+                .find(|a| {
+                    let k: &str = a.key.as_ref();
+                    k == key
+                })
+                .map(|a| {
+                    let v: &str = a.value.as_ref();
+                    v.to_string()
+                })
+        };
+        loop {
+            let event = reader.read_event().expect("track.xsd is well-formed");
+            let (e, children) = match &event {
+                Event::Start(e) => (e, true),
+                Event::Empty(e) => (e, false),
+                Event::End(e) => {
+                    let n: &[u8] = e.name().0.as_ref();
+                    if n == b"xs:element" {
+                        open.pop();
+                    }
+                    continue;
+                }
+                Event::Eof => break,
+                _ => continue,
+            };
+            let n: &[u8] = e.name().0.as_ref();
+            if n == b"xs:element" {
+                let name = attr(e, "name").expect("every xs:element is named");
+                out.entry(name.clone()).or_default();
+                if children {
+                    open.push(name);
+                }
+            } else if n == b"xs:attribute" {
+                let element = open.last().expect("an attribute inside an element").clone();
+                let name = attr(e, "name").expect("every xs:attribute is named");
+                let required = attr(e, "use").as_deref() == Some("required");
+                out.entry(element).or_default().insert(name, required);
+            }
+        }
+        out
+    }
+
+    /// The reader's attribute lists are a copy of the schema's: they must stay the same lists.
+    /// (The reader requires only what its deserialiser needs; the schema may require more,
+    /// which the validator then reports with its section and subsection.)
+    #[test]
+    fn the_readers_attribute_lists_are_the_schemas() {
+        let xsd = xsd_attributes();
+        let elements: BTreeSet<&str> = xsd.keys().map(String::as_str).collect();
+        assert_eq!(elements, SCHEMA_ELEMENTS.into_iter().collect::<BTreeSet<_>>(), "the schema's elements");
+        for (element, attributes) in &xsd {
+            let (allowed, required) = schema_attributes(element).expect("an element of the schema");
+            let names: BTreeSet<&str> = attributes.keys().map(String::as_str).collect();
+            assert_eq!(allowed.iter().copied().collect::<BTreeSet<_>>(), names, "attributes of <{element}>");
+            for r in required {
+                assert_eq!(attributes.get(*r), Some(&true), "<{element}> {r}: the reader requires it, the schema must");
+            }
+        }
+    }
+}
