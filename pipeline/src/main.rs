@@ -207,7 +207,8 @@ fn run_tracks(
 
 fn osm_summary(pbf: &std::path::Path) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
-    let net = etl::osm::read_network(pbf, &etl::osm::OsmFilter::default())?;
+    let filter = etl::osm::OsmFilter::default();
+    let net = etl::osm::read_network(pbf, &filter)?;
     let seconds = start.elapsed().as_secs_f64();
     let size = std::fs::metadata(pbf)?.len();
     let summary = serde_json::json!({
@@ -216,7 +217,10 @@ fn osm_summary(pbf: &std::path::Path) -> anyhow::Result<()> {
         "rail_ways_seen": net.rail_ways_seen,
         "rail_ways": net.ways.len(),
         "stops": net.stops.len(),
-        "train_routes": net.routes.len(),
+        // Line relations of the kinds the filter reads (route=train and route=light_rail by
+        // default): not train routes alone.
+        "routes": net.routes.len(),
+        "route_kinds": filter.routes,
         "rail_nodes": net.nodes.len(),
         "rail_nodes_outside_extract": net.missing_nodes,
         "seconds": seconds,
