@@ -13,6 +13,19 @@
 use crate::physics::{KMH, curve_resistance_permille};
 use crate::track::{Section, Subsection, SupplyType};
 
+/// One subsection as the look-ups use it. `lo`/`hi` bound the positions it answers for (the
+/// first and last extend beyond the section's ends: −∞ and +∞); `start` is its real start.
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    lo: f64,
+    hi: f64,
+    start: f64,
+    altitude: f64,
+    inclination: f64,
+    curve_cum: f64,
+    curve_permille: f64,
+}
+
 #[derive(Debug, Clone)]
 pub struct SectionProfile {
     pub length_m: f64,
@@ -31,6 +44,9 @@ pub struct SectionProfile {
     pub limit_mps: Vec<f64>,
     pub supply: Vec<(SupplyType, Option<f64>)>,
     pub train_length_m: f64,
+    /// The same numbers per subsection, packed for the look-ups a step makes (head and tail,
+    /// twice a step): one bounds check and one cache line instead of six vectors.
+    cells: Vec<Cell>,
     /// Last subsection index found for the head and for the tail: look-ups move forward with
     /// the train, so most hit their own (one shared hint flipped between the two ends of a
     /// train that spans a subsection boundary, and each look-up searched).
@@ -73,6 +89,7 @@ impl SectionProfile {
             limit_mps: Vec::with_capacity(n),
             supply: Vec::with_capacity(n),
             train_length_m,
+            cells: Vec::with_capacity(n),
             hint: std::cell::Cell::new(0),
             tail_hint: std::cell::Cell::new(0),
         };
@@ -101,6 +118,18 @@ impl SectionProfile {
             p.supply.push((sub.supply_type, sub.power_supply_kw.map(|k| k * 1e3)));
         }
         p.length_m = s;
+        let last = n.saturating_sub(1);
+        p.cells = (0..n)
+            .map(|i| Cell {
+                lo: if i == 0 { f64::NEG_INFINITY } else { p.bounds[i] },
+                hi: if i == last { f64::INFINITY } else { p.bounds[i + 1] },
+                start: p.bounds[i],
+                altitude: p.altitude[i],
+                inclination: p.inclination[i],
+                curve_cum: p.curve_cum[i],
+                curve_permille: p.curve_permille[i],
+            })
+            .collect();
         p
     }
 
@@ -112,14 +141,16 @@ impl SectionProfile {
 
     #[inline]
     fn index_with(&self, x: f64, hint: &std::cell::Cell<usize>) -> usize {
-        let n = self.inclination.len();
         let h = hint.get();
-        // The first and last subsections extend beyond the ends of the section.
-        let above_start = h == 0 || self.bounds[h] <= x;
-        let below_end = h + 1 == n || x < self.bounds[h + 1];
-        if above_start && below_end {
+        // The first and last subsections extend beyond the ends of the section (their cells'
+        // −∞ and +∞ bounds).
+        if let Some(c) = self.cells.get(h)
+            && c.lo <= x
+            && x < c.hi
+        {
             return h;
         }
+        let n = self.inclination.len();
         let i = self.bounds[1..n].partition_point(|&b| b <= x);
         hint.set(i);
         i
@@ -129,9 +160,9 @@ impl SectionProfile {
     /// subsections' values beyond the ends.
     #[inline]
     fn cumulative_at(&self, x: f64, hint: &std::cell::Cell<usize>) -> (f64, f64) {
-        let i = self.index_with(x, hint);
-        let dx = x - self.bounds[i];
-        (self.altitude[i] + self.inclination[i] * dx, self.curve_cum[i] + self.curve_permille[i] * dx)
+        let c = &self.cells[self.index_with(x, hint)];
+        let dx = x - c.start;
+        (c.altitude + c.inclination * dx, c.curve_cum + c.curve_permille * dx)
     }
 
     /// Inclination (ratio) and curve resistance (‰) averaged over the train whose head is at `head`.
