@@ -210,7 +210,11 @@ impl Architecture {
         }
         let bbs = f.backup_brake.as_ref().map_or((0.0, 0.0), |b| (b.mass_kg, b.volume_m3));
         let n = modules.len();
-        let kinds = modules.iter().map(|m| m.kind()).collect();
+        let kinds: Vec<ModuleKind> = modules.iter().map(|m| m.kind()).collect();
+        let having = |role: fn(ModuleKind) -> bool| (0..n).filter(|&i| role(kinds[i])).collect::<Vec<usize>>();
+        let (externals, primaries, storages) =
+            (having(ModuleKind::is_external), having(ModuleKind::is_primary), having(ModuleKind::is_storage));
+        let restart_delay_s = primaries.iter().map(|&i| modules[i].restart_delay_s()).fold(0.0, f64::max);
         Ok(EnergyManager {
             strategy: f.strategy,
             soc_target: f.soc_target.unwrap_or(0.6),
@@ -224,6 +228,10 @@ impl Architecture {
             bbs: BackupBrake::new(bbs.0, bbs.1),
             limits: vec![Limits::default(); n],
             kinds,
+            externals,
+            primaries,
+            storages,
+            restart_delay_s,
             shares: Vec::with_capacity(n),
             totals: vec![ModuleTotals::default(); n + 2],
             books: Books::default(),
@@ -394,6 +402,13 @@ pub struct EnergyManager {
     pub bbs: BackupBrake,
     limits: Vec<Limits>,
     kinds: Vec<ModuleKind>,
+    /// The modules by role, in module order (indices into `modules`), and the longest time a
+    /// primary source must stay off once stopped: read once at build (a module's kind and
+    /// restart delay are constants of its configuration), not asked every step.
+    externals: Vec<usize>,
+    primaries: Vec<usize>,
+    storages: Vec<usize>,
+    restart_delay_s: f64,
     /// Scratch for the split, kept to avoid an allocation per step.
     shares: Vec<f64>,
     /// Per module (then auxiliaries, then backup brake) since the last `take_totals`.
@@ -422,11 +437,15 @@ impl EnergyManager {
 
     /// SOC of the buffer the strategies steer by: the first storage.
     pub fn buffer_soc(&self) -> Option<f64> {
-        self.modules.iter().find(|m| m.kind().is_storage()).and_then(|m| m.soc())
+        self.buffer().and_then(|m| m.soc())
+    }
+
+    fn buffer(&self) -> Option<&dyn PowerModule> {
+        self.storages.first().map(|&i| &*self.modules[i])
     }
 
     fn buffer_capacity_j(&self) -> f64 {
-        self.modules.iter().find(|m| m.kind().is_storage()).map_or(0.0, |m| {
+        self.buffer().map_or(0.0, |m| {
             let soc = m.soc().unwrap_or(0.0);
             if soc > 1e-9 { m.stored_j() / soc } else { 0.0 }
         })
@@ -462,9 +481,13 @@ impl EnergyManager {
         for (i, (m, share)) in self.modules.iter_mut().zip(&shares).enumerate() {
             let f = m.apply(*share, ctx);
             rem -= f.bus_w;
-            account(&mut books, &f, m.kind());
+            let kind = self.kinds[i];
+            account(&mut books, &f, kind);
             self.totals[i].add(&f, ctx.dt_s);
-            self.totals[i].see_soc(m.soc());
+            // Only storages have a state of charge.
+            if kind.is_storage() {
+                self.totals[i].see_soc(m.soc());
+            }
             if record {
                 m.record();
             }
@@ -495,19 +518,16 @@ impl EnergyManager {
         let mut share = std::mem::take(&mut self.shares);
         share.clear();
         share.resize(n, 0.0);
-        let kinds = &self.kinds;
         let lim = &self.limits;
         let (mut storage_out, mut storage_room) = (0.0, 0.0);
-        for i in 0..n {
-            if kinds[i].is_storage() {
-                storage_out += lim[i].max_out_w;
-                storage_room += lim[i].max_in_w;
-            }
+        for &i in &self.storages {
+            storage_out += lim[i].max_out_w;
+            storage_room += lim[i].max_in_w;
         }
         let mut rem = demand;
 
         // 1. Wayside / stationary supply first; it also fills the storage.
-        for i in (0..n).filter(|&i| kinds[i].is_external()) {
+        for &i in &self.externals {
             let want = rem + storage_room;
             let take = want.clamp(-lim[i].max_in_w, lim[i].max_out_w);
             share[i] = take;
@@ -524,10 +544,9 @@ impl EnergyManager {
         let uncovered = (rem - storage_out).max(0.0);
         // A primary source may stop only if the storage could carry the train at the sources'
         // full power for as long as they must then stay off.
-        let primaries = || (0..n).filter(|&i| kinds[i].is_primary());
-        let primary_max: f64 = primaries().map(|i| lim[i].max_out_w).sum();
-        let delay = primaries().map(|i| self.modules[i].restart_delay_s()).fold(0.0, f64::max);
-        let usable: f64 = (0..n).filter(|&i| kinds[i].is_storage()).map(|i| self.modules[i].usable_j()).sum();
+        let primary_max: f64 = self.primaries.iter().map(|&i| lim[i].max_out_w).sum();
+        let delay = self.restart_delay_s;
+        let usable: f64 = self.storages.iter().map(|&i| self.modules[i].usable_j()).sum();
         let may_stop = usable >= primary_max * delay;
         let mut request = match self.strategy {
             StrategyName::PrimaryOnly => rem.max(0.0),
@@ -543,19 +562,19 @@ impl EnergyManager {
             },
         };
         request = request.max(uncovered);
-        for i in (0..n).filter(|&i| kinds[i].is_primary()) {
+        for &i in &self.primaries {
             let take = self.modules[i].preview_w(request, &lim[i], ctx);
             share[i] = take;
             rem -= take;
             request = (request - take).max(0.0);
         }
 
-        for i in primaries() {
+        for &i in &self.primaries {
             self.modules[i].allow_stop(may_stop);
         }
 
         // 3. Storages take what is left, both ways, in order.
-        for i in (0..n).filter(|&i| kinds[i].is_storage()) {
+        for &i in &self.storages {
             let take = rem.clamp(-lim[i].max_in_w, lim[i].max_out_w);
             share[i] = take;
             rem -= take;

@@ -213,7 +213,8 @@ pub trait PowerModule: Send + Sync + std::fmt::Debug {
     /// The energy manager's word whether a source asked for nothing may stop this step
     /// (start-stop), or must keep idling because nothing could stand in for it.
     fn allow_stop(&mut self, _allowed: bool) {}
-    /// Once stopped, how long a source must stay off before it can deliver again, s.
+    /// Once stopped, how long a source must stay off before it can deliver again, s: a
+    /// constant of its configuration (the manager reads it once, when it is built).
     fn restart_delay_s(&self) -> f64 {
         0.0
     }
