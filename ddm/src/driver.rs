@@ -150,7 +150,7 @@ pub struct Adc<'a> {
 
 impl Adc<'_> {
     /// Resistances at speed `v` with the head at `s`.
-    #[inline]
+    #[inline(always)]
     pub fn resistances(&self, v: f64, s: f64) -> Forces {
         let m = self.vehicle.mass_kg;
         let (grade, curve) = self.profile.train_mean(s);
