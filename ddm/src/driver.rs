@@ -169,7 +169,7 @@ impl Adc<'_> {
     /// traction share, the power the bus can feed, adhesion.
     #[inline]
     pub fn max_traction_n(&self, v: f64, power_w: f64) -> f64 {
-        let adhesion = adhesion_coefficient(v) * self.vehicle.adhesive_mass_kg() * G;
+        let adhesion = adhesion_coefficient(v) * self.vehicle.adhesive_mass_kg * G;
         let mut f = (self.params.traction_share * self.vehicle.tractive_effort_n(v)).min(adhesion);
         if v > 0.0 {
             f = f.min(power_w / v);

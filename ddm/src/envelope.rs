@@ -48,6 +48,18 @@ pub enum BrakeRule {
     Deceleration(f64),
 }
 
+impl BrakeRule {
+    /// The deceleration the driver aims for, where the rule gives one (the service
+    /// deceleration, or the strategy's); `None` for the largest force P_max allows.
+    fn target_mps2(self, vehicle: &Vehicle) -> Option<f64> {
+        match self {
+            BrakeRule::Service => Some(vehicle.service_deceleration_mps2),
+            BrakeRule::Deceleration(a) => Some(a),
+            BrakeRule::MaxEffort => None,
+        }
+    }
+}
+
 /// The deceleration the driver brakes with at speed `v`, head at `s` (m/s², > 0), or `None`
 /// when the brakes cannot decelerate the train there.
 #[inline]
@@ -67,10 +79,9 @@ pub fn braking_deceleration(
     if possible < 0.02 {
         return None;
     }
-    match rule {
-        BrakeRule::Service => Some(vehicle.service_deceleration_mps2.max(resist / mr).min(possible)),
-        BrakeRule::Deceleration(a) => Some(a.max(resist / mr).min(possible)),
-        BrakeRule::MaxEffort => {
+    match rule.target_mps2(vehicle) {
+        Some(a) => Some(a.max(resist / mr).min(possible)),
+        None => {
             let force = if v > 0.0 { brake_max.min(vehicle.max_power_w / v) } else { brake_max };
             Some(((force + resist) / mr).max(0.02).min(possible))
         }
@@ -82,11 +93,7 @@ pub fn braking_deceleration(
 /// above nor the brakes and adhesion hold it below. Then it is exactly the number
 /// [`braking_deceleration`] gives at every point, and the braking curves need no evaluation.
 fn constant_deceleration(vehicle: &Vehicle, profile: &SectionProfile, top: f64, rule: BrakeRule) -> Option<f64> {
-    let service = match rule {
-        BrakeRule::Service => vehicle.service_deceleration_mps2,
-        BrakeRule::Deceleration(a) => a,
-        BrakeRule::MaxEffort => return None,
-    };
+    let service = rule.target_mps2(vehicle)?;
     let r = &vehicle.resistance;
     // Resistance rises with speed only when no coefficient is negative.
     if [r.rolling_n, r.bearing_n, r.bearing_n_per_mps, r.drag_n_per_mps2].iter().any(|c| !(*c >= 0.0)) {

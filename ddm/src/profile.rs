@@ -14,7 +14,9 @@ use crate::physics::{KMH, curve_resistance_permille};
 use crate::track::{Section, Subsection, SupplyType};
 
 /// One subsection as the look-ups use it. `lo`/`hi` bound the positions it answers for (the
-/// first and last extend beyond the section's ends: −∞ and +∞); `start` is its real start.
+/// first and last extend beyond the section's ends: −∞ and +∞); `start` is its real start,
+/// where `altitude` (relative to the start station) and `curve_cum` (∫ curve resistance ds)
+/// hold.
 #[derive(Debug, Clone, Copy)]
 struct Cell {
     lo: f64,
@@ -34,18 +36,17 @@ pub struct SectionProfile {
     pub bounds: Vec<f64>,
     /// How far the lead-in reaches back before the start, m (≥ the train length, or 0).
     pub lead_in_m: f64,
-    /// Altitude relative to the start at each boundary.
-    altitude: Vec<f64>,
-    /// ∫ curve resistance (‰) ds at each boundary.
-    curve_cum: Vec<f64>,
     /// Per subsection: inclination (ratio), curve resistance (‰), speed limit (m/s), supply.
     pub inclination: Vec<f64>,
     pub curve_permille: Vec<f64>,
     pub limit_mps: Vec<f64>,
     pub supply: Vec<(SupplyType, Option<f64>)>,
     pub train_length_m: f64,
-    /// The same numbers per subsection, packed for the look-ups a step makes (head and tail,
-    /// twice a step): one bounds check and one cache line instead of six vectors.
+    /// Altitude of the destination relative to the start station.
+    altitude_gain_m: f64,
+    /// Per subsection, for the look-ups a step makes (head and tail, twice a step): its bounds,
+    /// and the altitude and ∫ curve resistance (‰) ds at its start, with its inclination and
+    /// curve resistance — one record, one bounds check.
     cells: Vec<Cell>,
     /// Last subsection index found for the head and for the tail: look-ups move forward with
     /// the train, so most hit their own (one shared hint flipped between the two ends of a
@@ -82,13 +83,12 @@ impl SectionProfile {
             length_m: 0.0,
             bounds: Vec::with_capacity(n + 1),
             lead_in_m: covered,
-            altitude: Vec::with_capacity(n + 1),
-            curve_cum: Vec::with_capacity(n + 1),
             inclination: Vec::with_capacity(n),
             curve_permille: Vec::with_capacity(n),
             limit_mps: Vec::with_capacity(n),
             supply: Vec::with_capacity(n),
             train_length_m,
+            altitude_gain_m: 0.0,
             cells: Vec::with_capacity(n),
             hint: std::cell::Cell::new(0),
             tail_hint: std::cell::Cell::new(0),
@@ -98,10 +98,19 @@ impl SectionProfile {
         let lead_curve: f64 = lead.iter().map(|s| curve_of(s) * s.length_m).sum();
         let (mut s, mut h, mut c) = (-covered, -rise, -lead_curve);
         p.bounds.push(s);
-        p.altitude.push(h);
-        p.curve_cum.push(c);
         for (k, sub) in lead.iter().copied().chain(&section.subsections).enumerate() {
             let curve = curve_of(sub);
+            let inclination = sub.altitude_difference_m / sub.length_m;
+            // Bounds of the look-up filled in below, once every start is known.
+            p.cells.push(Cell {
+                lo: s,
+                hi: f64::INFINITY,
+                start: s,
+                altitude: h,
+                inclination,
+                curve_cum: c,
+                curve_permille: curve,
+            });
             s += sub.length_m;
             h += sub.altitude_difference_m;
             c += curve * sub.length_m;
@@ -110,26 +119,20 @@ impl SectionProfile {
                 (s, h, c) = (0.0, 0.0, 0.0);
             }
             p.bounds.push(s);
-            p.altitude.push(h);
-            p.curve_cum.push(c);
-            p.inclination.push(sub.altitude_difference_m / sub.length_m);
+            p.inclination.push(inclination);
             p.curve_permille.push(curve);
             p.limit_mps.push(sub.max_speed_kmh * KMH);
             p.supply.push((sub.supply_type, sub.power_supply_kw.map(|k| k * 1e3)));
         }
         p.length_m = s;
-        let last = n.saturating_sub(1);
-        p.cells = (0..n)
-            .map(|i| Cell {
-                lo: if i == 0 { f64::NEG_INFINITY } else { p.bounds[i] },
-                hi: if i == last { f64::INFINITY } else { p.bounds[i + 1] },
-                start: p.bounds[i],
-                altitude: p.altitude[i],
-                inclination: p.inclination[i],
-                curve_cum: p.curve_cum[i],
-                curve_permille: p.curve_permille[i],
-            })
-            .collect();
+        p.altitude_gain_m = h;
+        // The first and last subsections answer for everything before and after the section.
+        for i in 1..n {
+            p.cells[i - 1].hi = p.bounds[i];
+        }
+        if let Some(first) = p.cells.first_mut() {
+            first.lo = f64::NEG_INFINITY;
+        }
         p
     }
 
@@ -178,7 +181,6 @@ impl SectionProfile {
         ((h1 - h0) / l, (c1 - c0) / l)
     }
 
-    /// Altitude gained from the start station to the destination.
     /// The lowest and highest inclination (ratio) and the highest curve resistance (‰) of any
     /// subsection, lead-in included: every average over the train lies within them.
     pub fn gradient_bounds(&self) -> (f64, f64, f64) {
@@ -188,8 +190,9 @@ impl SectionProfile {
         (lo, hi, curve)
     }
 
+    /// Altitude gained from the start station to the destination.
     pub fn altitude_gain_m(&self) -> f64 {
-        *self.altitude.last().unwrap_or(&0.0)
+        self.altitude_gain_m
     }
 
     /// The speed limit under the head at `x` (the subsection containing it), m/s.

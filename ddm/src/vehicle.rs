@@ -56,25 +56,23 @@ pub struct DimensionsFile {
     pub cars: Option<u32>,
 }
 
-/// The keys of a resistance's seven numbers, under `[resistance]` and under a carriage's.
-const UNIT_RESISTANCE_KEYS: [&str; 7] = [
-    "resistance.davis_a_n",
-    "resistance.davis_b_n_per_mps",
-    "resistance.davis_c_n_per_mps2",
-    "resistance.rolling_coefficient",
-    "resistance.bearing_n_per_axle",
-    "resistance.drag_area_m2",
-    "resistance.air_density_kg_per_m3",
-];
-const CARRIAGE_RESISTANCE_KEYS: [&str; 7] = [
-    "carriage.resistance.davis_a_n",
-    "carriage.resistance.davis_b_n_per_mps",
-    "carriage.resistance.davis_c_n_per_mps2",
-    "carriage.resistance.rolling_coefficient",
-    "carriage.resistance.bearing_n_per_axle",
-    "carriage.resistance.drag_area_m2",
-    "carriage.resistance.air_density_kg_per_m3",
-];
+/// The keys of a resistance's seven numbers (in `ResistanceFile`'s field order), under
+/// `prefix`: `[resistance]`'s and a carriage's.
+macro_rules! resistance_keys {
+    ($prefix:literal) => {
+        [
+            concat!($prefix, "davis_a_n"),
+            concat!($prefix, "davis_b_n_per_mps"),
+            concat!($prefix, "davis_c_n_per_mps2"),
+            concat!($prefix, "rolling_coefficient"),
+            concat!($prefix, "bearing_n_per_axle"),
+            concat!($prefix, "drag_area_m2"),
+            concat!($prefix, "air_density_kg_per_m3"),
+        ]
+    };
+}
+const UNIT_RESISTANCE_KEYS: [&str; 7] = resistance_keys!("resistance.");
+const CARRIAGE_RESISTANCE_KEYS: [&str; 7] = resistance_keys!("carriage.resistance.");
 
 impl ResistanceFile {
     /// The ranges of the numbers it states, named by `keys` (in the field order). Running
@@ -307,7 +305,7 @@ pub struct Vehicle {
     pub axles: u32,
     pub driven_axles: u32,
     /// Mass resting on the driven axles: the powered unit's, its axle loads equal.
-    pub adhesive_mass: f64,
+    pub adhesive_mass_kg: f64,
     pub seats: u32,
     pub resistance: Resistance,
     pub max_force_n: f64,
@@ -388,7 +386,7 @@ impl Vehicle {
             carriage_brakes_n += n * c.brake_force_kn * 1000.0;
         }
         let rho = inertial / mass;
-        let adhesive_mass = unit_mass * d.driven_axles as f64 / d.axles as f64;
+        let adhesive_mass_kg = unit_mass * d.driven_axles as f64 / d.axles as f64;
         let mut curve: Vec<(f64, f64)> = Vec::with_capacity(raw.traction.curve.len());
         for (i, [v, f]) in raw.traction.curve.iter().copied().enumerate() {
             if curve.last().is_some_and(|&(pv, _)| v * KMH <= pv) {
@@ -409,7 +407,7 @@ impl Vehicle {
             length_m: length,
             axles,
             driven_axles: d.driven_axles,
-            adhesive_mass,
+            adhesive_mass_kg,
             seats,
             resistance,
             max_force_n: raw.traction.max_force_kn * 1000.0,
@@ -453,12 +451,6 @@ impl Vehicle {
     #[inline]
     pub fn inertial_mass_kg(&self) -> f64 {
         self.mass_kg * self.rotating_mass_factor
-    }
-
-    /// Mass resting on the driven axles (the powered unit's, equal axle loads).
-    #[inline]
-    pub fn adhesive_mass_kg(&self) -> f64 {
-        self.adhesive_mass
     }
 
     /// The tractive effort diagram at speed `v`: the measured curve, or min(F_max, P_max / v).

@@ -621,10 +621,6 @@ impl EnergyManager {
         self.modules.iter_mut().map(|m| m.history_mut()).chain([aux, bbs])
     }
 
-    pub fn clear_history(&mut self) {
-        self.histories().for_each(|h| h.clear());
-    }
-
     /// The history columns of every module, moved out (modules, auxiliaries, backup brake).
     pub fn take_history(&mut self) -> Vec<super::Column> {
         self.histories().flat_map(|h| h.take_columns()).collect()

@@ -276,7 +276,6 @@ impl<const N: usize> Clone for History<N> {
 
 /// What the energy manager does with a module's history, whatever its width.
 pub trait Recorder {
-    fn clear(&mut self);
     /// Make room for `steps` more rows (one allocation instead of many).
     fn reserve(&mut self, steps: usize);
     /// The columns recorded so far, moved out (the history is left empty).
@@ -284,9 +283,6 @@ pub trait Recorder {
 }
 
 impl<const N: usize> Recorder for History<N> {
-    fn clear(&mut self) {
-        self.columns.iter_mut().for_each(Vec::clear);
-    }
     fn reserve(&mut self, steps: usize) {
         for c in &mut self.columns {
             if c.is_empty() && c.capacity() < steps {

@@ -266,7 +266,7 @@ fn a_locomotive_hauled_train_adds_up_and_climbs_at_its_balancing_speed() {
     assert!((v.inertial_mass_kg() - (loco * 1.15 + n * coach * 1.04)).abs() < 1e-6);
     assert!((v.length_m - (16.4 + n * 26.4)).abs() < 1e-9);
     assert_eq!((v.axles, v.driven_axles, v.seats), (4 + 4 * 4, 4, 4 * 96));
-    assert_eq!(v.adhesive_mass_kg(), loco, "only the locomotive's axles are driven");
+    assert_eq!(v.adhesive_mass_kg, loco, "only the locomotive's axles are driven");
     let (a, c) = (0.0024 * g * mass, 0.5 * 1.225 * (5.0 + n * 1.45));
     assert!((v.resistance.total(0.0) - a).abs() < 1e-6 && (v.resistance.total(10.0) - a - 100.0 * c).abs() < 1e-6);
     // The coaches' brakes add to the locomotive's (the adhesion of its 78.5 t at standstill).

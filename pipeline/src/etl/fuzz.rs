@@ -47,16 +47,6 @@ const FEED: [(&str, &str); 5] = [
     ),
 ];
 
-fn write_zip(path: &Path, files: &[(String, String)]) {
-    let mut z = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
-    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-    for (name, text) in files {
-        z.start_file(name.as_str(), opts).unwrap();
-        z.write_all(text.as_bytes()).unwrap();
-    }
-    z.finish().unwrap();
-}
-
 /// OSM inputs to mutate: the hand-made fixtures (XML, PBF), one gzipped, and a real extract
 /// when the sample data is there.
 fn osm_bases() -> Vec<(&'static str, Vec<u8>)> {
@@ -107,7 +97,7 @@ proptest! {
         within_limit(format!("{} {edits:?}", FEED[which].0), move || {
             let d = scratch("gtfs");
             let path = d.join("feed.zip");
-            write_zip(&path, &files);
+            super::gtfs::write_test_zip(&path, files.iter().map(|(n, t)| (n, t)));
             match super::gtfs::read_rail(&path) {
                 Ok(feed) => {
                     for p in &feed.patterns {

@@ -306,6 +306,18 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
     Ok(out)
 }
 
+/// A zip of `files` (name, text) at `path`, as a feed is shipped: for tests.
+#[cfg(test)]
+pub(crate) fn write_test_zip<N: AsRef<str>, T: AsRef<str>>(path: &Path, files: impl IntoIterator<Item = (N, T)>) {
+    let mut z = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    for (name, text) in files {
+        z.start_file(name.as_ref(), opts).unwrap();
+        std::io::Write::write_all(&mut z, text.as_ref().as_bytes()).unwrap();
+    }
+    z.finish().unwrap();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -376,13 +388,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("torpa-gtfs-{tag}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join(format!("{tag}.zip"));
-        let mut z = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
-        let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-        for (name, text) in files {
-            z.start_file(*name, opts).unwrap();
-            std::io::Write::write_all(&mut z, text.as_bytes()).unwrap();
-        }
-        z.finish().unwrap();
+        write_test_zip(&path, files.iter().copied());
         path
     }
 
@@ -425,20 +431,14 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("torpa-gtfs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("broken.zip");
-        {
-            let f = std::fs::File::create(&path).unwrap();
-            let mut z = zip::ZipWriter::new(f);
-            let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-            for (name, text) in [
+        write_test_zip(
+            &path,
+            [
                 ("routes.txt", "route_id,route_type\nr,2\n"),
                 ("trips.txt", "route_id,trip_id\nr,t\n"),
                 ("stops.txt", "stop_id,stop_name\ns,S\n"),
-            ] {
-                z.start_file(name, opts).unwrap();
-                std::io::Write::write_all(&mut z, text.as_bytes()).unwrap();
-            }
-            z.finish().unwrap();
-        }
+            ],
+        );
         let e = read_rail(&path).unwrap_err().to_string();
         assert!(e.contains("broken.zip") && e.contains("has no stop_times.txt"), "{e}");
         std::fs::remove_dir_all(dir).unwrap();
