@@ -76,8 +76,8 @@ pub struct OptimizeArgs {
     track: Option<PathBuf>,
     #[arg(long, default_value = "out/optimize")]
     out: PathBuf,
-    /// Region partition of the results.
-    #[arg(long, default_value = "default")]
+    /// Region partition of the results (letters, digits, '.', '_', '-': it names a folder).
+    #[arg(long, default_value = "default", value_parser = region_name)]
     region: String,
     #[command(flatten)]
     settings: Settings,
@@ -210,6 +210,8 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .map(|n| n.to_string_lossy().into_owned())
         .filter(|n| !n.is_empty())
         .unwrap_or_else(|| "default".into());
+    let region = region_name(&region)
+        .map_err(|e| anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", args.tracks.display()))?;
     let mut files: Vec<PathBuf> = std::fs::read_dir(&args.tracks)
         .with_context(|| format!("reading {}", args.tracks.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -506,6 +508,19 @@ struct Outcome {
     skipped: bool,
 }
 
+/// A region's name as it names the results' folders (`region=R`): path-safe as a track id is,
+/// so that `x/../../esc`, `a/b`, `..` or an empty name neither leave `--out` nor make an
+/// invalid hive path.
+pub fn region_name(name: &str) -> Result<String, String> {
+    if ddm::track::is_path_safe_id(name) {
+        Ok(name.to_string())
+    } else {
+        Err(format!(
+            "region {name:?} is not a path-safe name: expected 1–128 letters, digits, '.', '_' or '-', beginning with a letter or digit"
+        ))
+    }
+}
+
 fn partition(out: &Path, table: &str, region: &str, track: &str) -> PathBuf {
     out.join(table).join(format!("region={region}")).join(format!("track={track}")).join("part-0.parquet")
 }
@@ -562,7 +577,9 @@ fn optimize_track(
     let evaluations: usize = runs.iter().map(|r| r.evaluations).sum();
     let repeats: usize = runs.iter().map(|r| r.repeats).sum();
     let designs: Vec<DesignRow> = runs.iter().flat_map(|r| r.designs.iter().cloned()).collect();
-    let front = non_dominated(runs.iter().flat_map(|r| r.front.iter().cloned()).collect());
+    // The front of everything evaluated, not of the final populations: a design met early
+    // and crowded out later still beats what dominates nothing (issue 20, item 1).
+    let front = non_dominated(designs.iter().filter(|r| on_front_candidate(r)).cloned().collect());
     let best: Vec<DesignRow> = runs.iter().filter_map(|r| best_of(&r.designs)).cloned().collect();
     let track_id = space.track.id.clone();
     // A track's tables and plot are renamed into place together once all are written, the
@@ -673,8 +690,6 @@ impl DesignRow {
 pub struct ArchitectureRun {
     /// Every design evaluated, in order, each once.
     pub designs: Vec<DesignRow>,
-    /// The final population's feasible non-dominated designs.
-    pub front: Vec<DesignRow>,
     pub evaluations: usize,
     /// Children that repeated an evaluated design (sizes on the catalogue's steps) and took
     /// its evaluation from the archive.
@@ -722,14 +737,14 @@ pub fn optimize_architectures(
                     individual: i.clone(),
                 }))
             });
-            let front = pop
-                .front()
-                .into_iter()
-                .map(|i| DesignRow { generation: generations, design: problem.decode(&i.x), individual: i.clone() })
-                .collect();
-            ArchitectureRun { designs, front, evaluations: pop.evaluations, repeats: pop.repeats }
+            ArchitectureRun { designs, evaluations: pop.evaluations, repeats: pop.repeats }
         })
         .collect()
+}
+
+/// A design that may stand on the front: feasible, with every objective a number.
+fn on_front_candidate(r: &DesignRow) -> bool {
+    r.individual.feasible() && r.individual.eval.objectives.iter().all(|v| v.is_finite())
 }
 
 /// The rows no other row dominates (all are feasible), in their order.

@@ -132,21 +132,22 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
     }
     let pareto = read(&part(&out, "pareto", "allgaeu", "immenstadt-oberstdorf"));
     assert!(pareto.height() > 0);
-    let objs: Vec<Vec<f64>> = (0..pareto.height())
-        .map(|i| {
-            ["objective_lcc_eur_per_km", "objective_co2_wtw_kg_per_km", "objective_mass_t"]
-                .iter()
-                .map(|c| pareto.column(c).unwrap().f64().unwrap().get(i).unwrap())
-                .collect()
-        })
-        .collect();
     let feasible = pareto.column("feasible").unwrap().bool().unwrap();
     assert!((0..pareto.height()).all(|i| feasible.get(i) == Some(true)));
-    for a in &objs {
-        for b in &objs {
-            assert!(!optim::nsga2::dominates(a, b), "{a:?} dominates {b:?} on the front");
-        }
-    }
+    // pareto/ is exactly the non-dominated feasible subset of designs/, recomputed here with a
+    // dominance check of its own (not the optimiser's).
+    same_front(&pareto, &designs);
+    // The same on the whole validation line, where the final populations' fronts (what
+    // pareto/ held before issue 20) miss designs of the archive that no other beats.
+    let whole = dir.join("whole");
+    let mut args = vec!["optimize", "--out", whole.to_str().unwrap()];
+    args.extend(SMALL);
+    assert!(torpa(&args).status.success());
+    let (d, p) = (
+        read(&part(&whole, "designs", "default", "ulm-oberstdorf")),
+        read(&part(&whole, "pareto", "default", "ulm-oberstdorf")),
+    );
+    same_front(&p, &d);
     assert!(out.join("plots/region=allgaeu/immenstadt-oberstdorf.svg").exists());
     // Same seed, same inputs: the same tables, bit for bit — runs/ too (no clock in a result
     // table: how long a track took is in the log).
@@ -163,6 +164,50 @@ fn optimize_writes_designs_and_a_non_dominated_feasible_front() {
         );
     }
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+const OBJECTIVES: [&str; 3] = ["objective_lcc_eur_per_km", "objective_co2_wtw_kg_per_km", "objective_mass_t"];
+
+/// The rows of `designs` that are feasible and that no other feasible row beats: at most
+/// equal on every objective and better on one.
+pub fn non_dominated_feasible(designs: &DataFrame) -> DataFrame {
+    let feasible = designs.column("feasible").unwrap().bool().unwrap();
+    let cols: Vec<_> = OBJECTIVES.iter().map(|c| designs.column(c).unwrap().f64().unwrap().clone()).collect();
+    let rows: Vec<(usize, Vec<f64>)> = (0..designs.height())
+        .filter(|&i| feasible.get(i) == Some(true))
+        .filter_map(|i| cols.iter().map(|c| c.get(i)).collect::<Option<Vec<f64>>>().map(|o| (i, o)))
+        .collect();
+    let beats = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x <= y) && a.iter().zip(b).any(|(x, y)| x < y);
+    let keep: Vec<IdxSize> =
+        rows.iter().filter(|(_, b)| !rows.iter().any(|(_, a)| beats(a, b))).map(|(i, _)| *i as IdxSize).collect();
+    designs.take(&IdxCa::from_vec("keep".into(), keep)).unwrap()
+}
+
+/// `pareto` holds exactly the non-dominated feasible rows of `designs`.
+pub fn same_front(pareto: &DataFrame, designs: &DataFrame) {
+    let (written, expected) = (front_keys(pareto), front_keys(&non_dominated_feasible(designs)));
+    let missing: Vec<_> = expected.difference(&written).collect();
+    let extra: Vec<_> = written.difference(&expected).collect();
+    assert!(missing.is_empty() && extra.is_empty(), "pareto/ lacks {missing:#?}\nand holds, beaten, {extra:#?}");
+}
+
+/// A front's rows as text keys (architecture, sizes, objectives), to compare two fronts as sets.
+pub fn front_keys(df: &DataFrame) -> BTreeSet<String> {
+    let arch = strings(df, "architecture");
+    (0..df.height())
+        .map(|i| {
+            let mut key = arch[i].clone();
+            for c in df.get_column_names() {
+                if c.ends_with("_kw")
+                    || c.ends_with("_kwh") && !c.starts_with("storage")
+                    || OBJECTIVES.contains(&c.as_str())
+                {
+                    key.push_str(&format!(" {c}={:?}", df.column(c).unwrap().get(i).unwrap()));
+                }
+            }
+            key
+        })
+        .collect()
 }
 
 fn pareto_rows(out: &Path, region: &str, tracks: &[&str]) -> BTreeSet<String> {
