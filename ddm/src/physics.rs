@@ -32,6 +32,19 @@ pub fn curve_resistance_permille(radius_m: f64) -> f64 {
     }
 }
 
+/// The radius at which Röckl's law gives `permille` (the inverse of
+/// [`curve_resistance_permille`]): the equivalent radius of a stretch whose curve resistance,
+/// averaged over its length, is `permille`. Where both branches of the law reach the value
+/// (1.85–2.65 ‰, around the law's step at 300 m), the wider radius; `None` for straight
+/// track (0 ‰ or less); at most 25 ‰ (the law's cap, 50 m).
+pub fn equivalent_curve_radius_m(permille: f64) -> Option<f64> {
+    if !(permille > 0.0) {
+        return None;
+    }
+    let wide = 650.0 / permille + 55.0;
+    Some(if wide >= 300.0 { wide } else { (500.0 / permille.min(25.0) + 30.0).min(300.0) })
+}
+
 /// sin α for an inclination given as a ratio (rise over run).
 #[inline]
 pub fn sin_of_inclination(ratio: f64) -> f64 {
@@ -58,6 +71,18 @@ pub fn interpolate(points: &[(f64, f64)], x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_equivalent_radius_inverts_rockls_law() {
+        use super::{curve_resistance_permille as r, equivalent_curve_radius_m as inv};
+        for radius in [50.0, 120.0, 299.0, 300.0, 500.0, 1000.0, 5000.0] {
+            let back = inv(r(radius)).unwrap();
+            assert!((r(back) / r(radius) - 1.0).abs() < 1e-12, "{radius} m: {back} m");
+        }
+        assert_eq!(inv(0.0), None);
+        assert_eq!(inv(-1.0), None);
+        assert_eq!(inv(f64::NAN), None);
+    }
+
     use super::*;
 
     #[test]

@@ -110,7 +110,82 @@ fn check_outputs(out: &Path) -> serde_json::Value {
         let expect = f["properties"]["length_m"].as_f64().unwrap();
         assert!((len - expect).abs() < 0.001 * expect + 0.2, "{len} vs {expect}");
     }
+    the_subsections_turn_as_the_paths_do(out, &xmls, features);
     report
+}
+
+/// The turning of a polyline of (lat, lon), rad: the heading changes between chords of
+/// `chord` metres along it (resampled in a local plane, so that the jitter of mapped nodes a
+/// metre apart does not count as turning).
+fn turning_rad(points: &[(f64, f64)], chord: f64) -> f64 {
+    let (lat0, lon0) = points[0];
+    let xy: Vec<(f64, f64)> = points
+        .iter()
+        .map(|&(la, lo)| {
+            let r = 6_371_008.8;
+            ((lo - lon0).to_radians() * r * lat0.to_radians().cos(), (la - lat0).to_radians() * r)
+        })
+        .collect();
+    let mut along = vec![0.0];
+    for w in xy.windows(2) {
+        along.push(along.last().unwrap() + ((w[1].0 - w[0].0).powi(2) + (w[1].1 - w[0].1).powi(2)).sqrt());
+    }
+    let total = *along.last().unwrap();
+    let mut samples = Vec::new();
+    let (mut t, mut i) = (0.0, 0);
+    while t < total {
+        while along[i + 1] < t {
+            i += 1;
+        }
+        let f = if along[i + 1] > along[i] { (t - along[i]) / (along[i + 1] - along[i]) } else { 0.0 };
+        samples.push((xy[i].0 + f * (xy[i + 1].0 - xy[i].0), xy[i].1 + f * (xy[i + 1].1 - xy[i].1)));
+        t += chord;
+    }
+    samples.push(*xy.last().unwrap());
+    let headings: Vec<f64> = samples
+        .windows(2)
+        .filter(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1) > 1e-6)
+        .map(|w| (w[1].1 - w[0].1).atan2(w[1].0 - w[0].0))
+        .collect();
+    let pi = std::f64::consts::PI;
+    headings.windows(2).map(|h| ((h[1] - h[0] + pi).rem_euclid(2.0 * pi) - pi).abs()).sum()
+}
+
+/// The curve work a track states matches its path's (issue 20, item 2): the turning its
+/// subsections imply, Σ length / radius, lies within 10 % of the turning of its routed path
+/// in paths.geojson, line by line. (The tightest radius standing for a whole subsection made
+/// a line turn 280–382° where its path turns 47–108°.)
+fn the_subsections_turn_as_the_paths_do(out: &Path, xmls: &[PathBuf], features: &[serde_json::Value]) {
+    for x in xmls {
+        let track = ddm::read_track(x).unwrap();
+        let implied: f64 = track
+            .sections
+            .iter()
+            .flat_map(|s| &s.subsections)
+            .filter_map(|s| s.curve_radius_m.map(|r| s.length_m / r))
+            .sum();
+        let geometric: f64 = features
+            .iter()
+            .filter(|f| f["properties"]["track"] == track.id.as_str())
+            .map(|f| {
+                let c: Vec<(f64, f64)> = f["geometry"]["coordinates"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|p| (p[1].as_f64().unwrap(), p[0].as_f64().unwrap()))
+                    .collect();
+                turning_rad(&c, 25.0)
+            })
+            .sum();
+        assert!(
+            (implied - geometric).abs() <= 0.10 * geometric,
+            "{}: {}: the subsections turn {:.1}°, the path {:.1}°",
+            out.display(),
+            track.id,
+            implied.to_degrees(),
+            geometric.to_degrees()
+        );
+    }
 }
 
 #[test]

@@ -67,7 +67,9 @@ pub struct Subsection {
     pub voltage_v: Option<f64>,
     /// Supply frequency; 0 for DC.
     pub frequency_hz: Option<f64>,
-    /// Curve radius; `None` for straight track or unknown.
+    /// The equivalent curve radius: Röckl's law at it gives the subsection's mean curve
+    /// resistance (`length × r(R)` is the curve work over it); `None` for straight track or
+    /// unknown. A constant curve's equivalent radius is its radius.
     pub curve_radius_m: Option<f64>,
     pub tunnel: bool,
     pub source: Option<String>,

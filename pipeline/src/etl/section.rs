@@ -3,7 +3,12 @@
 //! track section: split where the speed limit or the power supply changes (hard boundaries)
 //! or where the gradient class changes for longer than a minimum length (hysteresis), with
 //! equal neighbours merged. Altitudes telescope, so lengths and the total rise are kept
-//! exactly. Curve radii come from the geometry.
+//! exactly. Curve radii come from the geometry: the path's local radius at every point, its
+//! Röckl curve resistance integrated along the path; subsections split where that resistance
+//! changes class (as for gradients), and each states the **equivalent radius**, at which
+//! Röckl's law gives the subsection's mean curve resistance, so that ∫ r(R(s)) ds over it —
+//! the curve work — is the path's (issue 20, item 2; before, the tightest radius stood for
+//! the whole subsection and a subsection "turned" three to seven times what its path does).
 
 use ddm::track::{Subsection, SupplyType};
 
@@ -33,11 +38,21 @@ pub struct SectionRules {
     pub radius_chord_m: f64,
     /// Radii above this count as straight, m.
     pub straight_radius_m: f64,
+    /// Width of a curve-resistance class, ‰ (an equivalent gradient, like the gradient's).
+    pub curve_class_permille: f64,
 }
 
 impl Default for SectionRules {
     fn default() -> SectionRules {
-        SectionRules { grade_class_permille: 2.0, min_length_m: 300.0, radius_chord_m: 60.0, straight_radius_m: 3000.0 }
+        SectionRules {
+            grade_class_permille: 2.0,
+            min_length_m: 300.0,
+            radius_chord_m: 60.0,
+            straight_radius_m: 3000.0,
+            // 0.5 ‰: class 0 is straight or nearly (R > 2,650 m), the next R 1,355–2,650 m
+            // (estimate, as fine as a gradient class is for the force it stands for).
+            curve_class_permille: 0.5,
+        }
     }
 }
 
@@ -108,12 +123,94 @@ pub fn fitted_radius_m(points: &[(f64, f64)]) -> f64 {
     if r.is_finite() && r > 0.0 { r } else { r0 }
 }
 
-/// The attributes that start a new subsection when they change.
+/// The attributes that start a new subsection when they change: hard (speed, supply) and
+/// soft (the gradient's and the curve resistance's classes, subject to the minimum length).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Key {
     speed: f64,
     supply: SupplyType,
     class: i64,
+    curve: i64,
+}
+
+impl Key {
+    fn soft(&self) -> (i64, i64) {
+        (self.class, self.curve)
+    }
+}
+
+/// The path's curve resistance as ∫ r ds from its first point: Röckl's law at the local radius
+/// of every point (a fit over the points within ±`radius_chord_m`, [`fitted_radius_m`];
+/// straight above `straight_radius_m`), each point's value standing for the stretch from
+/// halfway to the point before to halfway to the next.
+struct CurveWork {
+    /// Cell bounds: point k's value holds over [bounds[k], bounds[k + 1]).
+    bounds: Vec<f64>,
+    permille: Vec<f64>,
+    /// ∫ r ds at each bound.
+    cumulative: Vec<f64>,
+}
+
+impl CurveWork {
+    fn new(points: &[PathPoint], rules: &SectionRules) -> CurveWork {
+        let n = points.len();
+        let (first, last) = (points.first().map_or(0.0, |p| p.s_m), points.last().map_or(0.0, |p| p.s_m));
+        let reach = rules.radius_chord_m + 1e-9;
+        let low = ddm::track::range("curve_radius_m").low;
+        let mut permille = vec![0.0; n];
+        let (mut lo, mut hi) = (0, 0);
+        for k in 1..n.saturating_sub(1) {
+            let s = points[k].s_m;
+            while points[lo].s_m < s - reach {
+                lo += 1;
+            }
+            while hi < n && points[hi].s_m <= s + reach {
+                hi += 1;
+            }
+            // The window always holds the neighbours: where the mapped points lie farther
+            // apart than the chord (a gentle curve drawn with few nodes), the circle through
+            // them is the curvature there.
+            let window: Vec<(f64, f64)> =
+                points[lo.min(k - 1)..hi.max(k + 2)].iter().map(|q| (q.lat_deg, q.lon_deg)).collect();
+            let radius = fitted_radius_m(&window);
+            // A kink sharper than a track file holds is an artefact of the mapped geometry:
+            // the tightest radius a line can have stands for it.
+            if radius < rules.straight_radius_m {
+                permille[k] = ddm::physics::curve_resistance_permille(radius.max(low));
+            }
+        }
+        // The end points, which have no neighbour on one side, take their neighbour's value.
+        if n >= 3 {
+            (permille[0], permille[n - 1]) = (permille[1], permille[n - 2]);
+        }
+        // Cell k runs from bounds[k] to bounds[k + 1]: the path's first point, the halfway
+        // points, its last point.
+        let mut bounds = Vec::with_capacity(n + 1);
+        bounds.push(first);
+        bounds.extend(points.windows(2).map(|w| 0.5 * (w[0].s_m + w[1].s_m)));
+        bounds.push(last);
+        let mut cumulative = vec![0.0; n + 1];
+        for k in 0..n {
+            cumulative[k + 1] = cumulative[k] + permille[k] * (bounds[k + 1] - bounds[k]);
+        }
+        CurveWork { bounds, permille, cumulative }
+    }
+
+    /// ∫ r ds from the path's first point to `s`, ‰·m (continued with the end values
+    /// beyond the path's ends).
+    fn at(&self, s: f64) -> f64 {
+        let n = self.permille.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let k = self.bounds[1..n].partition_point(|&b| b <= s);
+        self.cumulative[k] + self.permille[k] * (s - self.bounds[k])
+    }
+
+    /// The mean curve resistance over [from, to], ‰.
+    fn mean(&self, from: f64, to: f64) -> f64 {
+        if to > from { (self.at(to) - self.at(from)) / (to - from) } else { 0.0 }
+    }
 }
 
 /// Build the subsections of one section.
@@ -153,6 +250,7 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
         let i = points.partition_point(|p| p.s_m <= s).saturating_sub(1);
         &points[i]
     };
+    let curves = CurveWork::new(points, rules);
     // Fine pieces at the profile's resolution.
     struct Piece {
         from: f64,
@@ -178,6 +276,7 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
                     speed: p.max_speed_kmh,
                     supply: p.supply_type,
                     class: (grade / rules.grade_class_permille).round() as i64,
+                    curve: (curves.mean(s0, s1) / rules.curve_class_permille).round() as i64,
                 },
                 attrs: index_of(0.5 * (s0 + s1)),
             }
@@ -188,7 +287,7 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
     let mut k = 1;
     while k < pieces.len() {
         let hard = |a: &Key, b: &Key| a.speed != b.speed || a.supply != b.supply;
-        if pieces[k].key.class != pieces[k - 1].key.class && !hard(&pieces[k].key, &pieces[k - 1].key) {
+        if pieces[k].key.soft() != pieces[k - 1].key.soft() && !hard(&pieces[k].key, &pieces[k - 1].key) {
             let start = pieces[k].from;
             let mut j = k;
             while j < pieces.len() && pieces[j].key == pieces[k].key {
@@ -196,9 +295,9 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
             }
             let run = pieces[j - 1].to - start;
             if run < rules.min_length_m && j < pieces.len() {
-                let class = pieces[k - 1].key.class;
+                let (class, curve) = pieces[k - 1].key.soft();
                 for p in &mut pieces[k..j] {
-                    p.key.class = class;
+                    (p.key.class, p.key.curve) = (class, curve);
                 }
             }
             k = j.max(k + 1);
@@ -257,22 +356,10 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
             let a = &points[ai];
             let length = to - from;
             let dh = z1 - z0;
-            // Tightest radius over the subsection: a least-squares circle over the path points
-            // within ±radius_chord_m of each point (the window must reach that far both ways).
-            let inside: Vec<&PathPoint> = points.iter().filter(|p| p.s_m >= from && p.s_m <= to).collect();
-            let mut radius = f64::INFINITY;
-            for b in &inside {
-                let window: Vec<(f64, f64)> = inside
-                    .iter()
-                    .filter(|p| (p.s_m - b.s_m).abs() <= rules.radius_chord_m + 1e-9)
-                    .map(|p| (p.lat_deg, p.lon_deg))
-                    .collect();
-                let reaches = inside.first().is_some_and(|p| b.s_m - p.s_m >= rules.radius_chord_m)
-                    && inside.last().is_some_and(|p| p.s_m - b.s_m >= rules.radius_chord_m);
-                if reaches && window.len() >= 3 {
-                    radius = radius.min(fitted_radius_m(&window));
-                }
-            }
+            // The equivalent radius: Röckl's law at it gives the path's mean curve resistance
+            // over the subsection (none where that is nil, or wider than a track file holds).
+            let radius = ddm::physics::equivalent_curve_radius_m(curves.mean(from, to))
+                .filter(|&r| r <= ddm::track::range("curve_radius_m").high);
             Subsection {
                 length_m: length,
                 altitude_difference_m: dh,
@@ -282,11 +369,8 @@ pub fn subsections(points: &[PathPoint], profile: &Profile, rules: &SectionRules
                 power_supply_kw: None,
                 voltage_v: (key.supply != SupplyType::None).then_some(a.voltage_v).flatten(),
                 frequency_hz: (key.supply != SupplyType::None).then_some(a.frequency_hz).flatten(),
-                // A kink sharper than a track file holds is an artefact of the mapped geometry:
-                // the tightest radius a line can have stands for it.
-                curve_radius_m: (radius < rules.straight_radius_m)
-                    .then(|| radius.max(ddm::track::range("curve_radius_m").low)),
-                tunnel: inside.iter().any(|p| p.tunnel),
+                curve_radius_m: radius,
+                tunnel: points.iter().any(|p| p.s_m >= from && p.s_m <= to && p.tunnel),
                 source: Some("OSM (speed, supply, geometry); SRTM via GDAL (elevation)".into()),
             }
         })
@@ -388,6 +472,56 @@ mod tests {
         assert!(circumradius_m(a, point_between(a, c, distance_m(a, c) / 2.0), c) > 1e8);
         let parallel = circumradius_m(a, (49.0, 8.001), c);
         assert!((parallel / (6_371_008.8 / 49f64.to_radians().tan()) - 1.0).abs() < 0.01, "{parallel}");
+    }
+
+    /// A path of known arcs — 500 m straight, 90° at 500 m, 1,000 m straight, 30° at 300 m,
+    /// 600 m straight — gives the closed-form curve work ∫ r(R) ds (Röckl) within 2 %, and its
+    /// subsections turn (Σ length / radius) what the path turns, within 5 % (issue 20, item 2;
+    /// the tightest radius over a subsection gave several times both).
+    #[test]
+    fn subsections_keep_the_curve_work_and_the_turning_of_known_arcs() {
+        use std::f64::consts::FRAC_PI_2;
+        let arcs = [
+            (500.0, 0.0),
+            (500.0 * FRAC_PI_2, 1.0 / 500.0),
+            (1000.0, 0.0),
+            (300.0 * FRAC_PI_2 / 3.0, -1.0 / 300.0),
+            (600.0, 0.0),
+        ];
+        let total: f64 = arcs.iter().map(|a| a.0).sum();
+        let heading = |s: f64| {
+            let (mut h, mut at) = (0.0, 0.0);
+            for &(len, k) in &arcs {
+                h += k * (s - at).clamp(0.0, len);
+                at += len;
+            }
+            h
+        };
+        let step = 10.0;
+        let pts: Vec<PathPoint> = along(total, step, heading, |_| (0.0, 0.0))
+            .into_iter()
+            .enumerate()
+            .map(|(k, (lat_deg, lon_deg))| PathPoint {
+                s_m: k as f64 * step,
+                lat_deg,
+                lon_deg,
+                ..point(0.0, 100.0, SupplyType::None)
+            })
+            .collect();
+        let len = pts.last().unwrap().s_m;
+        let subs = subsections(&pts, &profile(len, |_| 100.0), &SectionRules::default());
+        let r = ddm::physics::curve_resistance_permille;
+        let work: f64 = subs.iter().map(|s| s.curve_radius_m.map_or(0.0, r) * s.length_m).sum();
+        let closed = r(500.0) * 500.0 * FRAC_PI_2 + r(300.0) * 300.0 * FRAC_PI_2 / 3.0;
+        assert!((work / closed - 1.0).abs() < 0.02, "curve work {work:.1} ‰·m, closed form {closed:.1}: {subs:#?}");
+        let turning: f64 = subs.iter().map(|s| s.curve_radius_m.map_or(0.0, |r| s.length_m / r)).sum();
+        let geometric = FRAC_PI_2 + FRAC_PI_2 / 3.0;
+        assert!(
+            (turning / geometric - 1.0).abs() < 0.05,
+            "turning {:.1}°, the path's {:.1}°",
+            turning.to_degrees(),
+            geometric.to_degrees()
+        );
     }
 
     /// Points (lat, lon) at arc length `s` along a curve whose heading at `s` is `heading(s)`,
