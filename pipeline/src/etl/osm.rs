@@ -76,7 +76,8 @@ pub struct RailWay {
 pub struct Stop {
     pub id: i64,
     pub name: Option<String>,
-    /// station, halt or stop_position (from `railway=*` or `public_transport=stop_position`).
+    /// station, halt or stop_position (from `railway=*` — a `tram_stop` is a stop position —
+    /// or `public_transport=stop_position` for trains, light rail or trams).
     pub kind: String,
     pub lat_deg: f64,
     pub lon_deg: f64,
@@ -90,7 +91,8 @@ pub struct TrainRoute {
     pub id: i64,
     pub name: Option<String>,
     pub reference: Option<String>,
-    /// Stop members (nodes with a `stop*` role), in relation order.
+    /// Stop members, in relation order: nodes with a `stop*` role, and nodes without a role
+    /// that are stops (many real relations list their stops so).
     pub stops: Vec<i64>,
     /// Way members, in relation order.
     pub ways: Vec<i64>,
@@ -169,11 +171,16 @@ fn way_from(id: i64, kind: &str, nodes: Vec<i64>, tags: &BTreeMap<String, String
     }
 }
 
+/// What kind of stop a node is, if any. Light-rail and tram-train lines stop at nodes tagged
+/// for them (`light_rail=yes`, `tram=yes`, `railway=tram_stop`), not only `train=yes`; which
+/// lines are read is the route filter's choice, so every rail stop is kept here.
 fn stop_kind(tags: &BTreeMap<String, String>) -> Option<String> {
+    let yes = |k: &str| tags.get(k).map(String::as_str) == Some("yes");
     match tags.get("railway").map(String::as_str) {
-        Some(k @ ("station" | "halt" | "stop")) => Some(if k == "stop" { "stop_position".into() } else { k.into() }),
+        Some(k @ ("station" | "halt")) => Some(k.into()),
+        Some("stop" | "tram_stop") => Some("stop_position".into()),
         _ if tags.get("public_transport").map(String::as_str) == Some("stop_position")
-            && tags.get("train").map(String::as_str) == Some("yes") =>
+            && (yes("train") || yes("light_rail") || yes("tram")) =>
         {
             Some("stop_position".into())
         }
@@ -186,6 +193,8 @@ struct Pass1 {
     ways: Vec<RailWay>,
     stops: Vec<Stop>,
     routes: Vec<TrainRoute>,
+    /// (relation, node) of node members without a role: stops only if the node is one.
+    roleless: Vec<(i64, i64)>,
     rail_ways_seen: usize,
     elements: u64,
 }
@@ -195,6 +204,7 @@ impl Pass1 {
         self.ways.extend(o.ways);
         self.stops.extend(o.stops);
         self.routes.extend(o.routes);
+        self.roleless.extend(o.roleless);
         self.rail_ways_seen += o.rail_ways_seen;
         self.elements += o.elements;
         self
@@ -313,6 +323,9 @@ impl Keep<'_> {
         for (is_node, is_way, member, role) in members {
             if *is_node && role.starts_with("stop") {
                 route.stops.push(*member);
+            } else if *is_node && role.is_empty() {
+                route.stops.push(*member);
+                out.roleless.push((id, *member));
             } else if *is_way && (role.is_empty() || role == "forward" || role == "backward") {
                 route.ways.push(*member);
             }
@@ -342,6 +355,12 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
     net.ways.sort_by_key(|w| w.id);
     net.stops.sort_by_key(|s| s.id);
     net.routes.sort_by_key(|r| r.id);
+    // A member without a role is a stop only if its node is one.
+    let roleless: HashSet<(i64, i64)> = pass1.roleless.into_iter().collect();
+    for r in &mut net.routes {
+        let id = r.id;
+        r.stops.retain(|n| !roleless.contains(&(id, *n)) || net.stops.binary_search_by_key(n, |s| s.id).is_ok());
+    }
     if net.ways.is_empty() {
         anyhow::bail!(
             "osm: {} has no railway={} ways: the region has no rail, or the extract is filtered",

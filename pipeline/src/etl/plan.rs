@@ -20,7 +20,10 @@ use super::stations::{DbStation, Match, Place, PlaceIndex};
 /// points and station nodes sit up to ~100 m from the track axis).
 pub const STOP_TRACK_RADIUS_M: f64 = 150.0;
 
-/// Two consecutive members closer than this are one station (a platform and a stop position), m.
+/// Two consecutive members closer than this are one station (a platform and a stop position)
+/// when their names agree (or one has none), m (estimate: the length of a long platform).
+/// Differently named stops closer than this are two stops, with a warning (light-rail stops in
+/// a city centre lie 290 m apart: Karlsruhe Herrenstraße–Marktplatz).
 const SAME_STATION_M: f64 = 300.0;
 
 /// An unnamed OSM stop position takes the name of a named station within this distance, m.
@@ -88,6 +91,20 @@ pub struct LinePlan {
     pub clipped: Vec<String>,
     /// Stops inside the region's area without a track nearby (skipped).
     pub unmatched: Vec<String>,
+    /// What a user should know about the plan (two stops closer than a station is long).
+    pub warnings: Vec<String>,
+}
+
+/// Two names of one station: equal once normalised, or one within the other ("Lauf" and
+/// "Lauf (links Pegnitz)"); an unnamed member belongs to the station beside it.
+fn same_name(a: Option<&str>, b: Option<&str>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => {
+            let (a, b) = (super::stations::normalize_name(a), super::stations::normalize_name(b));
+            a == b || a.contains(&b) || b.contains(&a)
+        }
+        _ => true,
+    }
 }
 
 /// The OSM side of matching: named stations and halts.
@@ -299,6 +316,7 @@ fn plan_pattern(
         running_s: p.running_s[a..b - 1].iter().map(|&t| (t > 0.0).then_some(t)).collect(),
         clipped,
         unmatched,
+        warnings: vec![],
     })
 }
 
@@ -309,9 +327,13 @@ pub fn from_osm(
     stops_by_id: &HashMap<i64, &Stop>,
     region: &Region,
     m: &Matcher,
-) -> Option<LinePlan> {
+) -> Result<LinePlan, String> {
     // `None`: a member outside the extract or the region's area.
     let (mut calls, mut clipped, mut unmatched) = (Vec::<Option<PlannedStop>>::new(), Vec::new(), Vec::new());
+    let (mut warnings, mut merged) = (Vec::new(), 0);
+    // The OSM name of the last call, to tell a station's second member from the next stop.
+    let mut last_osm_name: Option<String> = None;
+    let label = line_label(route);
     for id in &route.stops {
         let Some(&stop) = stops_by_id.get(id) else {
             clipped.push(format!("OSM node {id} (outside the extract)"));
@@ -326,20 +348,46 @@ pub fn from_osm(
             calls.push(None);
             continue;
         }
-        if let Some(Some(last)) = calls.last()
-            && distance_m((last.lat_deg, last.lon_deg), (stop.lat_deg, stop.lon_deg)) < SAME_STATION_M
-        {
-            continue; // the platform and the stop position of one station
+        if let Some(Some(last)) = calls.last() {
+            let apart = distance_m((last.lat_deg, last.lon_deg), (stop.lat_deg, stop.lon_deg));
+            if apart < SAME_STATION_M {
+                if same_name(last_osm_name.as_deref(), stop.name.as_deref()) {
+                    merged += 1;
+                    continue; // the platform and the stop position of one station
+                }
+                warnings.push(format!(
+                    "{label}: {} and {} are {apart:.0} m apart, closer than a station is long ({SAME_STATION_M:.0} m): \
+                     kept as two stops, their names differ",
+                    last.name,
+                    stop.name.as_deref().unwrap_or_default()
+                ));
+            }
         }
         let planned = m.osm_stop(stop);
         if !m.on_track(stop.lat_deg, stop.lon_deg) {
             unmatched.push(planned.name);
             continue;
         }
+        last_osm_name = stop.name.clone().or(planned.osm_name.clone());
         calls.push(Some(planned));
     }
     let covered: Vec<bool> = calls.iter().map(Option::is_some).collect();
-    let (a, b) = longest_run(&covered, 2)?;
+    let Some((a, b)) = longest_run(&covered, 2) else {
+        let outside_extract = clipped.iter().filter(|c| c.ends_with("(outside the extract)")).count();
+        let outside_area = clipped.len() - outside_extract;
+        return Err(format!(
+            "osm-{} ({label}): fewer than two stops in a row on the extract's track inside the region's area: of {} stop \
+             members, {} on the track ({}), {outside_extract} outside the extract, {outside_area} outside the region's \
+             area, {} without a track within {STOP_TRACK_RADIUS_M:.0} m{}, {merged} merged as a second member of the \
+             station before",
+            route.id,
+            route.stops.len(),
+            covered.iter().filter(|c| **c).count(),
+            calls.iter().flatten().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "),
+            unmatched.len(),
+            if unmatched.is_empty() { String::new() } else { format!(" ({})", unmatched.join(", ")) },
+        ));
+    };
     for (i, c) in calls.iter().enumerate() {
         if let Some(c) = c
             && (i < a || i >= b)
@@ -348,7 +396,7 @@ pub fn from_osm(
         }
     }
     let line = route.reference.clone().or(route.name.clone()).unwrap_or_else(|| route.id.to_string());
-    Some(LinePlan {
+    Ok(LinePlan {
         id: format!("osm-{}", route.id),
         name: route.name.clone().unwrap_or_else(|| format!("OSM relation {}", route.id)),
         line,
@@ -357,7 +405,17 @@ pub fn from_osm(
         stops: calls[a..b].iter().flatten().cloned().collect(),
         clipped,
         unmatched,
+        warnings,
     })
+}
+
+/// A route as a user names it: its ref and its name ("S4: Karlsruhe – Heilbronn").
+fn line_label(route: &TrainRoute) -> String {
+    match (&route.reference, &route.name) {
+        (Some(r), Some(n)) => format!("{r}: {n}"),
+        (Some(x), None) | (None, Some(x)) => x.clone(),
+        (None, None) => format!("OSM relation {}", route.id),
+    }
 }
 
 impl LinePlan {
@@ -402,12 +460,8 @@ pub fn plan_region(
     let stops_by_id: HashMap<i64, &Stop> = net.stops.iter().map(|s| (s.id, s)).collect();
     for route in &net.routes {
         match from_osm(route, &stops_by_id, region, m) {
-            Some(p) => add(p, &mut plans, &mut skipped),
-            None => skipped.push(format!(
-                "osm-{} ({}): fewer than two stops in a row on the extract's track inside the region's area",
-                route.id,
-                route.name.clone().unwrap_or_default()
-            )),
+            Ok(p) => add(p, &mut plans, &mut skipped),
+            Err(why) => skipped.push(why),
         }
     }
     (plans, skipped)
@@ -416,6 +470,77 @@ pub fn plan_region(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A Stadtbahn line as OSM maps it (issue 20, item 3): stops tagged for light rail and
+    /// trams, not `train=yes`, listed as members without a role, two of them 290 m apart.
+    #[test]
+    fn a_light_rail_line_keeps_its_stops_and_says_why_another_has_too_few() {
+        let dir = std::env::temp_dir().join(format!("torpa-plan-light-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("stadtbahn.osm");
+        // Nodes along 49.0 N every ≈ 145 m (0.002° of longitude); stops at 1, 3 (290 m on),
+        // 9 and 15.
+        let mut xml = String::from("<?xml version=\"1.0\"?>\n<osm version=\"0.6\">\n");
+        for k in 1..=16 {
+            xml.push_str(&format!("<node id=\"{k}\" lat=\"49.0\" lon=\"{:.3}\">", 8.4 + 0.002 * k as f64));
+            xml.push_str(match k {
+                1 => r#"<tag k="railway" v="tram_stop"/><tag k="name" v="Herrenstraße"/>"#,
+                3 => r#"<tag k="public_transport" v="stop_position"/><tag k="light_rail" v="yes"/><tag k="name" v="Marktplatz"/>"#,
+                4 => r#"<tag k="public_transport" v="stop_position"/><tag k="tram" v="yes"/><tag k="name" v="Marktplatz (Kaiserstraße)"/>"#,
+                9 => r#"<tag k="public_transport" v="stop_position"/><tag k="tram" v="yes"/><tag k="name" v="Durlacher Tor"/>"#,
+                15 => r#"<tag k="railway" v="tram_stop"/><tag k="name" v="Gottesauer Platz"/>"#,
+                _ => "",
+            });
+            xml.push_str("</node>\n");
+        }
+        xml.push_str("<way id=\"10\">");
+        for k in 1..=16 {
+            xml.push_str(&format!("<nd ref=\"{k}\"/>"));
+        }
+        xml.push_str(r#"<tag k="railway" v="light_rail"/></way>"#);
+        // Members without a role (node 5 is no stop), and a way member.
+        xml.push_str(
+            r#"<relation id="100"><member type="node" ref="1" role=""/><member type="node" ref="3" role=""/>"#,
+        );
+        xml.push_str(r#"<member type="node" ref="4" role="stop"/><member type="node" ref="5" role=""/>"#);
+        xml.push_str(r#"<member type="node" ref="9" role=""/><member type="node" ref="15" role="stop_exit_only"/>"#);
+        xml.push_str(
+            r#"<member type="way" ref="10" role=""/><tag k="type" v="route"/><tag k="route" v="light_rail"/>"#,
+        );
+        xml.push_str(r#"<tag k="ref" v="S4"/><tag k="name" v="S4 Herrenstraße – Gottesauer Platz"/></relation>"#);
+        // A line of one stop on the track and one outside the extract.
+        xml.push_str(
+            r#"<relation id="101"><member type="node" ref="9" role="stop"/><member type="node" ref="99" role="stop"/>"#,
+        );
+        xml.push_str(r#"<tag k="type" v="route"/><tag k="route" v="light_rail"/><tag k="ref" v="S5"/></relation>"#);
+        xml.push_str("</osm>\n");
+        std::fs::write(&p, xml).unwrap();
+        let net = super::super::osm::read_network(&p, &Default::default()).unwrap();
+        assert_eq!(net.routes[0].stops, [1, 3, 4, 9, 15], "role-less stops kept, the role-less non-stop node 5 not");
+        let region: Region = toml::from_str(
+            "name = \"ka\"\nbbox = [8.3, 48.9, 8.5, 49.1]\n[osm]\nsource = { name = \"x\" }\n[dem]\nsources = []\n[gtfs]\nsources = []\n",
+        )
+        .unwrap();
+        let graph = TrackGraph::new(&net, &Default::default());
+        let m = Matcher::new(&net, &graph, None);
+        let stops_by_id: HashMap<i64, &Stop> = net.stops.iter().map(|s| (s.id, s)).collect();
+        let plan = from_osm(&net.routes[0], &stops_by_id, &region, &m).unwrap();
+        let names: Vec<&str> = plan.stops.iter().map(|s| s.name.as_str()).collect();
+        // Marktplatz and its second member (Marktplatz (Kaiserstraße), 145 m on) are one
+        // station; Herrenstraße, 290 m before it, is another stop, with a warning.
+        assert_eq!(names, ["Herrenstraße", "Marktplatz", "Durlacher Tor", "Gottesauer Platz"]);
+        assert_eq!(plan.warnings.len(), 1, "{:?}", plan.warnings);
+        assert!(
+            plan.warnings[0].contains("Herrenstraße and Marktplatz are 29") && plan.warnings[0].contains("S4"),
+            "{:?}",
+            plan.warnings
+        );
+        let why = from_osm(&net.routes[1], &stops_by_id, &region, &m).unwrap_err();
+        for part in ["osm-101 (S5)", "of 2 stop members, 1 on the track (Durlacher Tor)", "1 outside the extract"] {
+            assert!(why.contains(part), "{part:?} not in {why}");
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 
     #[test]
     fn the_longest_covered_run_is_kept() {

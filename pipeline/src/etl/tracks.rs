@@ -276,6 +276,7 @@ pub fn build_region(
     let mut paths = Vec::new();
     let mut stations: BTreeMap<String, PlannedStop> = BTreeMap::new();
     for (plan, result) in plans.iter().zip(built) {
+        report.warnings.extend(plan.warnings.iter().cloned());
         match result {
             Ok((track, mut tr, legs)) => {
                 report.warnings.extend(track_warnings(&track, tr.speed_from_osm_share, tr.default_speed_kmh));
