@@ -117,7 +117,16 @@ pub enum Timing {
     Infeasible { shortfall_s: f64 },
     /// Even the slowest parameter tried arrives early.
     Early { margin_s: f64 },
+    /// No parameter meets the track time within [`MET_WITHIN_S`]: the running time jumps
+    /// across it (as the cruise speed crosses a limit, or where the step count changes).
+    /// Driven with the closest parameter; `deviation_s` = running time − track time
+    /// (> 0 late, < 0 early).
+    Missed { parameter_mps: f64, deviation_s: f64 },
 }
+
+/// A timed section is met when its running time lies this close to its track time, s (the
+/// README's promise; one time step where the step is longer).
+pub const MET_WITHIN_S: f64 = 1.0;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct SectionResult {
@@ -639,7 +648,8 @@ impl Run<'_> {
             Some(k) => (a - b).abs() * k <= tolerance,
             None => (a - b).abs() <= P_RESOLUTION * a.min(b),
         };
-        let mut best: (f64, f64, Option<Envelope>) = (top, fb.abs(), None);
+        // The closest trial: its parameter, signed deviation and envelope.
+        let mut best: (f64, f64, Option<Envelope>) = (top, fb, None);
         let mut side = 0i8;
         for _ in 0..60 {
             let c = match fa {
@@ -659,8 +669,8 @@ impl Run<'_> {
             };
             let fc = tc - target_s;
             let done = fc.abs() <= tolerance || narrow;
-            if fc.abs() < best.1 {
-                best = (1.0 / c, fc.abs(), env);
+            if fc.abs() < best.1.abs() {
+                best = (1.0 / c, fc, env);
             }
             if done {
                 break;
@@ -681,9 +691,14 @@ impl Run<'_> {
                 side = -1;
             }
         }
-        let (p, _, env) = best;
+        let (p, deviation_s, env) = best;
         let (env, params) = finish(p, env, full);
-        Ok((Timing::Met { parameter_mps: p }, env, params))
+        let timing = if deviation_s.abs() <= MET_WITHIN_S.max(self.opts.dt_s) {
+            Timing::Met { parameter_mps: p }
+        } else {
+            Timing::Missed { parameter_mps: p, deviation_s }
+        };
+        Ok((timing, env, params))
     }
 }
 

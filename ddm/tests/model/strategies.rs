@@ -72,9 +72,50 @@ fn a_failing_trial_of_the_speed_search_does_not_end_the_run() {
             ddm::simulate(&t, &v, strategy, &Default::default()).unwrap_or_else(|e| panic!("{}: {e}", strategy.name()));
         check_invariants(&t, &v, &r);
         for s in &r.sections {
-            assert!(matches!(s.timing, Timing::Met { .. }), "{}: section {}: {:?}", strategy.name(), s.index, s.timing);
+            assert!(
+                matches!(s.timing, Timing::Met { .. } | Timing::Missed { .. }),
+                "{}: section {}: {:?}",
+                strategy.name(),
+                s.index,
+                s.timing
+            );
         }
     }
+}
+
+/// A section is reported met only when it is met (issue 20, item 4): where the running time
+/// jumps across the track time (the FLIRT Akku's coast-cruise run on Ulm–Oberstdorf, section
+/// 5: 231.7 s → 241.4 s as the cruise speed crosses a limit), the section is missed, with the
+/// deviation it is driven at.
+#[test]
+fn a_timed_section_is_met_within_a_second_or_reported_missed_with_its_deviation() {
+    let t = ulm_track();
+    let mut missed = 0;
+    for name in ["flirt-akku", "vt612", "mireo-plus-h"] {
+        let v = vehicle(name);
+        for strategy in [Strategy::ConstantSpeed, Strategy::CoastCruise] {
+            let r = ddm::simulate(&t, &v, strategy, &Default::default()).unwrap();
+            for s in &r.sections {
+                let off = s.running_time_s - s.track_time_s.unwrap();
+                match s.timing {
+                    Timing::Met { .. } => assert!(
+                        off.abs() <= ddm::sim::MET_WITHIN_S,
+                        "{name} {}: section {} reported met {off:+.1} s off its track time",
+                        strategy.name(),
+                        s.index
+                    ),
+                    Timing::Missed { deviation_s, .. } => {
+                        missed += 1;
+                        assert!((deviation_s - off).abs() < 1e-9, "the deviation reported is the one driven");
+                        assert!(off.abs() > ddm::sim::MET_WITHIN_S, "{off} s is met");
+                    }
+                    other => panic!("{name} {}: section {}: {other:?}", strategy.name(), s.index),
+                }
+            }
+        }
+    }
+    // The FLIRT Akku's section 5 jumps across its track time (measured: 5 s off).
+    assert!(missed >= 1, "the jump in section 5 is reported");
 }
 
 #[test]

@@ -47,10 +47,13 @@ pub struct SectionRow {
     pub dwell_time_s: f64,
     pub running_time_s: f64,
     pub track_time_s: Option<f64>,
-    /// minimum_time, met, infeasible or early.
+    /// minimum_time, met (within a second), missed (the closest speed is further off: the
+    /// running time jumps across the track time), infeasible or early.
     pub timing: &'static str,
-    /// v_target (strategy 2) or v_cruise (strategy 3) that met the track time.
+    /// v_target (strategy 2) or v_cruise (strategy 3) that met the track time, or came closest.
     pub timing_parameter_kmh: Option<f64>,
+    /// Running time − track time, s (> 0 late), where the section has a track time.
+    pub deviation_s: Option<f64>,
     /// How much later than the track time the train arrives even at minimum time.
     pub shortfall_s: Option<f64>,
     pub max_speed_kmh: f64,
@@ -159,17 +162,30 @@ impl Summary {
                     Timing::Infeasible { shortfall_s } => {
                         warnings.push(format!(
                             "section {} ({}): track time {:.0} s cannot be met even at minimum time: {:.1} s late",
-                            s.index + 1,
+                            s.index,
                             track.section_label(s.index),
                             s.track_time_s.unwrap_or_default(),
                             shortfall_s
                         ));
                         ("infeasible", None, Some(shortfall_s))
                     }
+                    Timing::Missed { parameter_mps, deviation_s } => {
+                        warnings.push(format!(
+                            "section {} ({}): track time {:.0} s missed by {:+.1} s: the running time jumps across it \
+                             (closest at {:.1} km/h); no speed meets it within {:.0} s",
+                            s.index,
+                            track.section_label(s.index),
+                            s.track_time_s.unwrap_or_default(),
+                            deviation_s,
+                            parameter_mps * 3.6,
+                            ddm::sim::MET_WITHIN_S.max(opts.dt_s),
+                        ));
+                        ("missed", Some(parameter_mps * 3.6), None)
+                    }
                     Timing::Early { margin_s } => {
                         warnings.push(format!(
                             "section {} ({}): arrives {:.1} s early even at the slowest cruise speed tried",
-                            s.index + 1,
+                            s.index,
                             track.section_label(s.index),
                             margin_s
                         ));
@@ -188,6 +204,7 @@ impl Summary {
                     track_time_s: s.track_time_s,
                     timing,
                     timing_parameter_kmh: param,
+                    deviation_s: s.track_time_s.map(|t| s.running_time_s - t),
                     shortfall_s: shortfall,
                     max_speed_kmh: s.max_speed_mps * 3.6,
                     energy: Energy::new(r, &s.books, &s.modules),
