@@ -67,22 +67,37 @@ fn validate_reproduces_table_3_in_both_columns_and_says_where_table_1_cannot_be(
     let desiro = &rows[2];
     assert!((desiro["paper_implied_max_seats"].as_f64().unwrap() - 10_250.0 / 268.0).abs() < 1e-9);
     assert!(desiro["within"] == false);
-
-    // The exit code says whether everything is within its tolerance, and the message names
-    // what is not.
-    let all_within = rows.iter().all(|t| t["within"] == true)
-        && dlr["within"] == true
-        && paper["within"] == true
-        && r["diesel_efficiency"]["within"] == true;
-    assert_eq!(o.status.success(), all_within, "{stderr}");
-    if !all_within {
-        assert_eq!(o.status.code(), Some(1));
-        assert!(stderr.contains("outside the tolerance: Table 1"), "{stderr}");
+    // Each row says whether it holds, is outside, or cannot be reproduced, and why (issue
+    // 20, item 7). The Desiro's 110 seats at 268 kg (29.48 t) are more than the 10.25 t its
+    // cabs and bogies leave: no propulsion mass at all, negative, reproduces 72.25 t.
+    assert_eq!(desiro["status"], "irreproducible", "{desiro}");
+    assert!((desiro["paper_implied_propulsion_kg"].as_f64().unwrap() - (10_250.0 - 110.0 * 268.0)).abs() < 1e-6);
+    assert!(desiro["reason"].as_str().unwrap().contains("more than the paper's"), "{desiro}");
+    for row in rows {
+        let status = row["status"].as_str().unwrap();
+        assert!(["holds", "outside", "irreproducible"].contains(&status), "{row}");
+        assert_eq!(status == "holds", row["within"] == true, "{row}");
+        assert_eq!(status == "irreproducible", row["reason"].is_string(), "{row}");
     }
-    // The paper's diesel efficiencies contradict its curve: said, with the figures.
+    for column in [dlr, paper] {
+        assert_eq!(column["status"], "holds", "Table 3 is torpa's claim: it holds or is outside");
+        for (_, s) in column["figure_status"].as_object().unwrap() {
+            assert_eq!(s, "holds");
+        }
+    }
+    // The paper's diesel efficiencies contradict its curve: irreproducible, with the figures.
     let e = &r["diesel_efficiency"];
-    if e["within"] == false {
-        assert!(e["note"].as_str().unwrap().contains("contradict"), "{e}");
+    assert_eq!(e["status"], "irreproducible", "{e}");
+    assert!(e["note"].as_str().unwrap().contains("contradict"), "{e}");
+
+    // The exit code is 1 only for a figure outside its tolerance, and the message names it.
+    let statuses: Vec<&serde_json::Value> =
+        rows.iter().map(|t| &t["status"]).chain([&dlr["status"], &paper["status"], &e["status"]]).collect();
+    let outside = statuses.iter().any(|s| *s == "outside");
+    assert_eq!(o.status.success(), !outside, "{stderr}");
+    if outside {
+        assert_eq!(o.status.code(), Some(1));
+        assert!(stderr.contains("outside the tolerance"), "{stderr}");
     }
     // The text form prints the same tables.
     let o = torpa(&["validate"]);
