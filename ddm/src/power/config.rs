@@ -260,6 +260,14 @@ impl ArchitectureFile {
         if let Some(s) = self.soc_target {
             v.push(r("power.soc_target", s, 0.0, false, 1.0));
         }
+        // A propulsion unit or energy system of up to 100 t and 500 m³ (a locomotive's whole
+        // mass is below that); NaN, which would switch the check off, is out of range.
+        if let Some(m) = self.pu_mass_limit_kg {
+            v.push(r("power.pu_mass_limit_kg", m, 0.0, true, 1e5));
+        }
+        if let Some(b) = self.volume_budget_m3 {
+            v.push(r("power.volume_budget_m3", b, 0.0, true, 500.0));
+        }
         if let Some(t) = self.soc_time_constant_s {
             v.push(r("power.soc_time_constant_s", t, 0.0, true, 86_400.0));
         }

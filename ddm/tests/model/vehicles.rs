@@ -133,6 +133,9 @@ fn values_outside_their_range_are_refused_when_read_never_a_panic() {
         ("vt612-hybrid.toml", "soc_target = 0.6", "soc_target = 2.0", "soc_target = 2"),
         ("vt612-hybrid.toml", "soc_target = 0.6", "soc_target = nan", "soc_target = NaN"),
         ("flirt-akku.toml", "max_power_kw = 2000.0", "max_power_kw = -1.0", "max_power_kw = -1"),
+        // A NaN limit would never bind: the check off (issue 20, item 6).
+        ("vt612.toml", "pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = nan", "pu_mass_limit_kg = NaN"),
+        ("vt612.toml", "pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = -1.0", "pu_mass_limit_kg = -1"),
         ("mireo-plus-h.toml", "ramp_kw_per_s = 20.0", "ramp_kw_per_s = -20.0", "ramp_kw_per_s = -20"),
         (
             "mireo-plus-h.toml",

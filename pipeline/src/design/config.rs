@@ -118,6 +118,23 @@ impl DesignConfig {
                 }
             }
         }
+        // Every number is one: a NaN or an infinity would switch a check off (a limit
+        // compared with NaN never binds) or poison every design.
+        for (group, table) in doc.iter().filter(|(g, _)| *g != "sources") {
+            for (key, value) in table.as_table().into_iter().flatten() {
+                if let Some(x) = value.as_float().filter(|x| !x.is_finite()) {
+                    bail!("{name}: {group}.{key} = {x}: expected a finite number");
+                }
+            }
+        }
+        for (key, value, max) in [
+            ("limits.pu_mass_limit_kg", c.limits.pu_mass_limit_kg, 1e5),
+            ("limits.volume_budget_m3", c.limits.volume_budget_m3, 500.0),
+        ] {
+            if !(value > 0.0 && value <= max) {
+                bail!("{name}: {key} = {value}: expected more than 0 and at most {max}");
+            }
+        }
         if !(2..=3).contains(&c.optimizer.objectives.len()) {
             bail!("{name}: optimizer.objectives: expected 2 or 3 objectives (NSGA-II; the rest are columns)");
         }
@@ -187,6 +204,21 @@ impl MassModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A NaN limit never binds, so it is refused, naming the key (issue 20, item 6).
+    #[test]
+    fn a_nan_or_non_positive_limit_is_an_error_naming_the_key() {
+        let text = crate::optimize::embedded("design.toml");
+        for (line, bad, names) in [
+            ("pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = nan", "limits.pu_mass_limit_kg = NaN"),
+            ("pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = 0.0", "limits.pu_mass_limit_kg = 0"),
+            ("pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = inf", "limits.pu_mass_limit_kg = inf"),
+        ] {
+            assert!(text.contains(line), "design.toml has no {line:?}");
+            let e = DesignConfig::parse(&text.replacen(line, bad, 1), "design.toml").unwrap_err().to_string();
+            assert!(e.contains(names), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn the_design_config_loads_and_the_mass_model_adds_up() {
