@@ -213,6 +213,36 @@ fn a_bad_track_fails_with_file_line_and_value_and_writes_nothing() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// Sections are numbered from 0 in warnings as everywhere (issue 20, item 5): the first
+/// section, its track time cut to 60 s, is "section 0" in the warning and in summary.json.
+#[test]
+fn warnings_number_sections_from_zero() {
+    let dir = out_dir("numbering");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
+    let at = text.find("track_time_s=\"").unwrap() + "track_time_s=\"".len();
+    let end = at + text[at..].find('"').unwrap();
+    let path = dir.join("tight.xml");
+    std::fs::write(&path, format!("{}60{}", &text[..at], &text[end..])).unwrap();
+    let out = dir.join("out");
+    let o = torpa(&[
+        "simulate",
+        "--track",
+        path.to_str().unwrap(),
+        "--strategy",
+        "constant-speed",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = json(&out.join("summary.json"));
+    let w: Vec<&str> = s["warnings"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+    assert!(w[0].starts_with("section 0 (") && w[0].contains("cannot be met even at minimum time"), "{w:?}");
+    assert_eq!(s["sections"][0]["index"], 0);
+    assert_eq!(s["sections"][0]["timing"], "infeasible");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn an_unknown_strategy_is_a_clear_usage_error() {
     let o = torpa(&["simulate", "--strategy", "fastest"]);
