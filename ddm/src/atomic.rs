@@ -147,42 +147,62 @@ impl Staged {
         Ok(())
     }
 
-    /// Rename every file into place (creating its folder). When a rename fails, the files
-    /// not yet renamed are removed, with the folders this commit created and left empty: the
-    /// last file, the one that marks the set complete, is then never in place.
+    /// Rename every file into place. A folder a file needs that is not there yet is never
+    /// made empty: it is built around the file among the temporaries and renamed into place
+    /// with it, so that a kill between the two leaves no empty partition folder that a
+    /// dataset reader trips over. When a rename fails, the files not yet renamed are
+    /// removed: the last file, the one that marks the set complete, is then never in place.
     pub fn commit(mut self) -> std::io::Result<()> {
         let files = std::mem::take(&mut self.files);
-        let mut created: Vec<PathBuf> = Vec::new();
         for (k, (tmp, path)) in files.iter().enumerate() {
-            let result = (|| {
-                let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) else { return rename(tmp, path) };
-                let missing: Vec<PathBuf> =
-                    dir.ancestors().take_while(|a| !a.exists()).map(Path::to_path_buf).collect();
-                std::fs::create_dir_all(dir)?;
-                created.extend(missing);
-                match rename(tmp, path) {
-                    // Another writer removed the folder it had emptied (see [`remove_with_empty_parents`])
-                    // between the two steps: make it again.
-                    Err(e) if e.kind() == std::io::ErrorKind::NotFound && tmp.exists() => {
-                        std::fs::create_dir_all(dir)?;
-                        std::fs::rename(tmp, path)
-                    }
-                    other => other,
-                }
-            })();
-            if let Err(e) = result {
+            if let Err(e) = place(tmp, path) {
                 for (tmp, _) in &files[k..] {
                     let _ = std::fs::remove_file(tmp);
-                }
-                // Deepest first; a folder that holds anything stays.
-                for dir in created.iter().rev() {
-                    let _ = std::fs::remove_dir(dir);
                 }
                 return Err(e);
             }
         }
         Ok(())
     }
+}
+
+/// Rename the temporary `tmp` to `path`. Where `path`'s folder is missing, the missing
+/// folders are made beside `tmp` (in `<tmp>.d/`), `tmp` moved into them, and the topmost
+/// renamed into place: the folders appear with their file.
+fn place(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) else { return rename(tmp, path) };
+    let Some(top) = dir.ancestors().take_while(|a| !a.exists()).last() else {
+        return match rename(tmp, path) {
+            // Another writer removed the folder it had emptied (see [`remove_with_empty_parents`])
+            // between the two steps: build it again.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound && tmp.exists() => place(tmp, path),
+            other => other,
+        };
+    };
+    let (Some(base), Some(tmp_dir)) = (top.parent(), tmp.parent()) else { return rename(tmp, path) };
+    let stage = tmp_dir.join(format!("{}.d", tmp.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()));
+    let relative = path.strip_prefix(base).map_err(std::io::Error::other)?;
+    let staged = stage.join(relative);
+    std::fs::create_dir_all(staged.parent().unwrap_or(&stage))?;
+    std::fs::rename(tmp, &staged)?;
+    let staged_top = stage.join(top.strip_prefix(base).map_err(std::io::Error::other)?);
+    let result = (|| {
+        std::fs::create_dir_all(base)?;
+        rename(&staged_top, top)
+    })();
+    let result = match result {
+        // Another writer put the folder in place meanwhile (shards of one run): into it.
+        Err(_) if staged.exists() && top.exists() => {
+            std::fs::create_dir_all(dir)?;
+            std::fs::rename(&staged, path)
+        }
+        other => other,
+    };
+    if result.is_err() && staged.exists() {
+        let _ = std::fs::rename(&staged, tmp);
+    }
+    let _ = std::fs::remove_dir_all(&stage);
+    result
 }
 
 /// Remove `path` and then each of its folders that it leaves empty, up to (not including)
@@ -222,7 +242,8 @@ fn commit(tmp: &Path, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
-/// Remove the temporary files in `tmp_dir` that killed writers left: this machine's whose
+/// Remove the temporary files in `tmp_dir` that killed writers left (`Staged`'s, and
+/// `write`'s hidden ones beside their files): this machine's whose
 /// process is no longer running, and other machines' older than [`FOREIGN_STALE_AFTER`].
 /// Returns how many. Where running processes cannot be told (no `/proc`), only other
 /// machines' old files are removed.
@@ -231,15 +252,19 @@ pub fn clean_stale(tmp_dir: &Path) -> usize {
     let mut removed = 0;
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let parts: Vec<&str> = name.splitn(4, '~').collect();
+        // `write`'s temporaries are hidden (a leading dot) beside their file.
+        let parts: Vec<&str> = name.strip_prefix('.').unwrap_or(&name).splitn(4, '~').collect();
         let [writer_host, pid, _, rest] = parts[..] else { continue };
         let Ok(pid) = pid.parse::<u32>() else { continue };
-        if !rest.ends_with(".tmp") {
+        let folder = rest.ends_with(".tmp.d");
+        if !rest.ends_with(".tmp") && !folder {
             continue;
         }
         let modified = e.metadata().and_then(|m| m.modified()).ok();
-        if left_behind(writer_host, pid, modified) && std::fs::remove_file(e.path()).is_ok() {
-            removed += 1;
+        if left_behind(writer_host, pid, modified) {
+            // A `.tmp.d` folder holds a file with the folders it was to be renamed in with.
+            let gone = if folder { std::fs::remove_dir_all(e.path()) } else { std::fs::remove_file(e.path()) };
+            removed += usize::from(gone.is_ok());
         }
     }
     removed

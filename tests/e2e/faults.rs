@@ -72,6 +72,10 @@ fn a_batch_killed_or_out_of_disk_at_any_write_point_ends_as_if_never_interrupted
             let stderr = String::from_utf8_lossy(&o.stderr);
             if kind == "abort" {
                 assert_eq!(o.status.code(), None, "point {k}: killed (by SIGABRT), not exited: {stderr}");
+                // No folder before its file (issue 20, item 6): an empty partition folder makes
+                // a hive-partitioned read of the table fail until the rerun.
+                let (_, empty) = contents(&out);
+                assert!(empty.is_empty(), "point {k}: a kill left empty folders {empty:?}");
             } else {
                 // One track failed for want of space, the other is done: a failed write (exit
                 // 1, retry once fixed), not a failure of the data (3).
@@ -132,6 +136,43 @@ fn a_simulation_out_of_disk_leaves_nothing_or_what_was_there() {
             let (after, _) = contents(&earlier);
             assert!(after == before, "point {k}: the earlier outputs changed");
         }
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// `torpa tracks` killed at any of its write points leaves hidden temporaries beside its
+/// files; the next run into the folder removes them (issue 20, item 6: no rerun did).
+#[test]
+fn a_killed_tracks_run_leaves_no_temporary_a_rerun_keeps() {
+    let Some(data) = crate::tracks::sample_data() else { return };
+    let dir = out_dir("tracks-kill");
+    let run =
+        |out: &Path, fault: Option<&str>| {
+            let mut c = Command::new(env!("CARGO_BIN_EXE_torpa"));
+            c.args(["tracks", "-q", "--region", "config/regions/lauf.toml", "--mirror", data.to_str().unwrap()])
+                .args(["--cache", dir.join("cache").to_str().unwrap(), "--out", out.to_str().unwrap()]);
+            match fault {
+                Some(f) => c.env("TORPA_FAULT", f),
+                None => c.env_remove("TORPA_FAULT"),
+            };
+            c.current_dir(root()).output().expect("torpa runs")
+        };
+    let o = run(&dir.join("count"), Some("count"));
+    let points = String::from_utf8_lossy(&o.stderr).lines().filter(|l| l.starts_with("torpa-fault-point")).count();
+    assert!(points >= 4, "{points} write points");
+    let temporaries =
+        |out: &Path| contents(out).0.into_keys().filter(|p| p.to_string_lossy().ends_with(".tmp")).collect::<Vec<_>>();
+    // Killed once a temporary is written (odd points), and at a rename (even points).
+    for k in [1, 2, points - 1] {
+        let out = dir.join(format!("abort-{k}"));
+        let o = run(&out, Some(&format!("abort:{k}")));
+        assert_eq!(o.status.code(), None, "point {k}: killed");
+        if k % 2 == 1 {
+            assert!(!temporaries(&out).is_empty(), "point {k}: the kill leaves a temporary");
+        }
+        let o = run(&out, None);
+        assert!(o.status.success() || o.status.code() == Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(temporaries(&out), Vec::<PathBuf>::new(), "point {k}: temporaries left after the rerun");
     }
     std::fs::remove_dir_all(dir).unwrap();
 }

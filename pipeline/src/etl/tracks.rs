@@ -270,6 +270,11 @@ pub fn build_region(
             "elevation: running median 200 m, at most 40 ‰ (EBO §7 branch-line limit), moving average 400 m".into(),
         ],
     };
+    // What a killed run left (hidden temporaries of its XML files and tables) goes first.
+    let stale = ddm::atomic::clean_stale(out);
+    if stale > 0 {
+        tracing::info!(out = %out.display(), files = stale, "removed temporary files a killed run left");
+    }
     // Made here, and removed again when no track is built: a failed run leaves no empty folder.
     let created = !out.exists();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
