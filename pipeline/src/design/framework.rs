@@ -125,6 +125,9 @@ extras! {
     /// Stored energy at the start and the end of the run the metrics come from, summed.
     storage_start_kwh,
     storage_end_kwh,
+    /// The day's deepest stored energy, summed over the storages (a plug-in train's after
+    /// its last run; a charge-neutral train's within its run); null without storage.
+    storage_min_kwh,
     /// Stored energy charged for bringing the storage back to its start (Σ max(0, start − end)).
     storage_refill_kwh,
     /// What that refill cost at its source: fuel at its heating value, or grid energy.
@@ -175,9 +178,18 @@ pub struct Design {
     pub sizes: [Option<f64>; N_SIZES],
 }
 
+/// The overhead-line equipment of an architecture that has the module but does not size it
+/// (a battery train charging under the wire): a 1.5 MW pantograph and transformer, kW [E].
+pub const FIXED_OVERHEAD_LINE_KW: f64 = 1500.0;
+
 impl Design {
     pub fn size(&self, name: &str) -> f64 {
-        SIZE_VARIABLES.iter().position(|v| *v == name).and_then(|i| self.sizes[i]).unwrap_or(0.0)
+        self.sized(name).unwrap_or(0.0)
+    }
+
+    /// The size, where the design has one.
+    pub fn sized(&self, name: &str) -> Option<f64> {
+        SIZE_VARIABLES.iter().position(|v| *v == name).and_then(|i| self.sizes[i])
     }
 }
 
@@ -204,9 +216,24 @@ struct StorageWindow {
     kind: ModuleKind,
     min_j: f64,
     max_j: f64,
+    /// The stored energy at SOC 0 and per unit of SOC, as the module states its SOC: a
+    /// battery's of its capacity (0, capacity), a supercapacitor's or flywheel's of its
+    /// window (min_j, usable).
+    soc_zero_j: f64,
+    soc_scale_j: f64,
 }
 
 impl StorageWindow {
+    /// A window whose module states SOC as the share of it (supercapacitor, flywheel).
+    fn of_window(kind: ModuleKind, min_j: f64, max_j: f64) -> StorageWindow {
+        StorageWindow { kind, min_j, max_j, soc_zero_j: min_j, soc_scale_j: max_j - min_j }
+    }
+
+    /// The stored energy at `soc`, J.
+    fn stored_at(&self, soc: f64) -> f64 {
+        self.soc_zero_j + soc * self.soc_scale_j
+    }
+
     fn usable_j(&self) -> f64 {
         self.max_j - self.min_j
     }
@@ -288,6 +315,8 @@ impl DesignSpace {
                 kind: ModuleKind::Battery,
                 min_j: soc_min * kwh * 3.6e6,
                 max_j: soc_max * kwh * 3.6e6,
+                soc_zero_j: 0.0,
+                soc_scale_j: kwh * 3.6e6,
             });
             Some(BatteryFile {
                 enabled: true,
@@ -318,11 +347,7 @@ impl DesignSpace {
             );
             source_kw += power_kw;
             let energy = |volts: f64| 0.5 * capacitance * volts * volts;
-            bill.storage.push(StorageWindow {
-                kind: ModuleKind::Supercapacitor,
-                min_j: energy(vmin),
-                max_j: energy(vmax),
-            });
+            bill.storage.push(StorageWindow::of_window(ModuleKind::Supercapacitor, energy(vmin), energy(vmax)));
             Some(SupercapFile {
                 enabled: true,
                 capacitance_f: capacitance,
@@ -353,7 +378,7 @@ impl DesignSpace {
             );
             source_kw += power_kw;
             let energy = |w: f64| 0.5 * inertia * w * w;
-            bill.storage.push(StorageWindow { kind: ModuleKind::Flywheel, min_j: energy(wmin), max_j: energy(wmax) });
+            bill.storage.push(StorageWindow::of_window(ModuleKind::Flywheel, energy(wmin), energy(wmax)));
             let (rmin, rmax) = (11_000.0f64, 22_000.0f64);
             Some(FlywheelFile {
                 enabled: true,
@@ -397,13 +422,9 @@ impl DesignSpace {
             None
         };
         let overhead_line = if has("overhead_line") {
-            // Sized by the design where the architecture has the variable; else a 1.5 MW
-            // pantograph and transformer [E] (a battery train charging under the wire).
-            let kw = if spec.variables.iter().any(|v| v.name == "overhead_line_kw") {
-                d.size("overhead_line_kw")
-            } else {
-                1500.0
-            };
+            // Sized by the design where the architecture has the variable; else the fixed
+            // pantograph and transformer of a battery train charging under the wire.
+            let kw = d.sized("overhead_line_kw").unwrap_or(FIXED_OVERHEAD_LINE_KW);
             add_component(&mut bill, c, "pantograph_transformer", "kw", kw)?;
             source_kw = source_kw.max(kw);
             Some(ExternalFile {
@@ -504,7 +525,9 @@ impl DesignSpace {
                 soc_target: Some(if spec.strategy == StrategyName::CatenaryFirst { 0.2 } else { 0.6 }),
                 soc_time_constant_s: Some(300.0),
                 // Limits are graded constraints here, not load errors.
-                pu_mass_limit_kg: Some(f64::INFINITY),
+                // The framework grades the limit itself (g_pu_mass): the vehicle's check is set
+                // to the most a vehicle file may state, above any design the catalogue builds.
+                pu_mass_limit_kg: Some(1e5),
                 volume_budget_m3: None,
                 propulsion: PropulsionFile {
                     transmission: spec.transmission,
@@ -677,6 +700,10 @@ impl DesignSpace {
         g[4] = if tank > 0.0 { (h2_day - tank) / tank } else { 0.0 };
         // A plug-in train leaves the depot full. Each turnaround's chargers give back what they
         // can; over the day's runs it must never fall below its window.
+        // The day's deepest stored energy: a charge-neutral train repeats its run, so the
+        // run's own; a plug-in train's falls run by run by what the turnarounds do not give
+        // back, and within the last run by as much below its end as the run dips.
+        let mut day_min_j = balance.run_min_j;
         g[5] = if plug_in && balance.usable_j > 0.0 {
             let used_j = balance.start_j - balance.end_j;
             let recharge_j = d.size("stationary_charging_kw")
@@ -686,6 +713,7 @@ impl DesignSpace {
                 * balance.charge_efficiency;
             let runs = (cfg.service.daily_range_km / distance_km).ceil().max(1.0);
             let day_j = if used_j > 0.0 { used_j + (runs - 1.0) * (used_j - recharge_j).max(0.0) } else { 0.0 };
+            day_min_j = balance.start_j - day_j + (balance.run_min_j - balance.end_j).min(0.0);
             let available_j = balance.start_j - bill.storage.iter().map(|w| w.min_j).sum::<f64>();
             (day_j - available_j) / balance.usable_j
         } else {
@@ -754,6 +782,7 @@ impl DesignSpace {
         extra.storage_usable_kwh = balance.usable_j / 3.6e6;
         extra.storage_start_kwh = balance.start_j / 3.6e6;
         extra.storage_end_kwh = balance.end_j / 3.6e6;
+        extra.storage_min_kwh = if balance.usable_j > 0.0 { day_min_j / 3.6e6 } else { f64::NAN };
         extra.storage_refill_kwh = balance.refill_j / 3.6e6;
         extra.storage_refill_source_kwh = (balance.refill_fuel_j + balance.refill_grid_j) / 3.6e6;
         // Where the next run would start: a child of this design starts there.
@@ -816,6 +845,8 @@ struct ChargeBalance {
     usable_j: f64,
     start_j: f64,
     end_j: f64,
+    /// The least stored energy within the run, summed over the storages.
+    run_min_j: f64,
     /// The largest |end − start| of one storage, as a share of its usable window.
     gap: f64,
     /// Stored energy put back: Σ max(0, start − end) over the storages.
@@ -841,6 +872,7 @@ impl ChargeBalance {
             b.usable_j += w.usable_j();
             b.start_j += t.stored_start_j;
             b.end_j += t.stored_end_j;
+            b.run_min_j += t.soc_min.map_or(t.stored_start_j.min(t.stored_end_j), |s| w.stored_at(s));
             b.gap = b.gap.max((t.stored_end_j - t.stored_start_j).abs() / w.usable_j());
             if let Some(k) = STORAGE_KINDS.iter().position(|k| *k == w.kind) {
                 b.end[k] = Some(w.share(t.stored_end_j));
@@ -913,6 +945,14 @@ impl TrackProblem<'_> {
             if let Some(i) = SIZE_VARIABLES.iter().position(|n| *n == v.name) {
                 sizes[i] = Some(value.clamp(v.low, v.high));
             }
+        }
+        // A module the architecture has at a fixed size is a size of the design too: a
+        // battery train's pantograph is in its row, not null.
+        if let Some(i) = SIZE_VARIABLES.iter().position(|n| *n == "overhead_line_kw")
+            && sizes[i].is_none()
+            && spec.modules.iter().any(|m| m == "overhead_line")
+        {
+            sizes[i] = Some(FIXED_OVERHEAD_LINE_KW);
         }
         Design { architecture: self.architecture, sizes }
     }
@@ -1008,6 +1048,7 @@ mod tests {
         assert!((get(&diesel, "diesel_l") - 248.0).abs() / 248.0 < 0.10, "fuel {}", get(&diesel, "diesel_l"));
         assert!(get(&diesel, "iterations") >= 2.0 && get(&diesel, "converged") == 1.0);
         assert_eq!(get(&diesel, "storage_usable_kwh"), 0.0);
+        assert!(get(&diesel, "storage_min_kwh").is_nan(), "no storage, no deepest state: null");
         // The retrofit of the vehicle library: one engine out, a 150 kWh battery in.
         let hybrid = s.evaluate(&design(&s, "diesel_battery", &[("diesel_kw", 560.0), ("battery_kwh", 150.0)]), None);
         println!("hybrid: {}", show(&hybrid));
@@ -1018,6 +1059,8 @@ mod tests {
         assert!((e.storage_start_kwh - e.storage_end_kwh).abs() <= 0.01 * e.storage_usable_kwh, "{}", show(&hybrid));
         assert!(unpaid(&hybrid) <= 1e-12, "unpaid {}", unpaid(&hybrid));
         assert!((e.storage_usable_kwh - 0.7 * 150.0).abs() < 1e-9, "SOC window 0.2 … 0.9");
+        // Its day's deepest state is within its run, inside the window (0.2 × 150 kWh).
+        assert!(e.storage_min_kwh <= e.storage_start_kwh.min(e.storage_end_kwh) && e.storage_min_kwh >= 30.0 - 1e-9);
         // Saving: positive, and not above the best published figure for such a retrofit
         // (physics.md: > 15 % on the Staudenbahn, up to 20 % simulated on Radolfzell–
         // Friedrichshafen). The README says where it stands against the 13 % lower end.
@@ -1087,6 +1130,12 @@ mod tests {
         assert_eq!(big.constraints[0], -1.0);
         assert!(big.constraints[5] > 0.0, "{:?}", big.constraints);
         assert_eq!(FAILURES[get(&big, "failure_code") as usize], "recharge");
+        // Its day's deepest state: full, less what each of the day's runs uses (no charger
+        // gives any back), below the window's 0.2 × 1400 kWh — why it is infeasible.
+        let e = &big.extra;
+        let runs = (s.config.service.daily_range_km / (s.track.length_m() / 1e3)).ceil();
+        assert!(e.storage_min_kwh <= e.storage_start_kwh - runs * (e.storage_start_kwh - e.storage_end_kwh) + 1e-6);
+        assert!(e.storage_min_kwh < 0.2 * 1400.0, "{}", show(&big));
         // With a day of one run (the depot charges it overnight) it is feasible.
         let mut one_run = space();
         one_run.config.service.daily_range_km = one_run.track.length_m() / 1e3;
@@ -1097,6 +1146,19 @@ mod tests {
         assert!(e.storage_refill_kwh > 0.0 && e.storage_refill_source_kwh >= e.storage_refill_kwh / CHARGER_EFFICIENCY);
         assert!(e.electricity_kwh >= e.storage_refill_source_kwh - 1e-9);
         assert!(unpaid(&big_one) <= 1e-12);
+        // A plug-in train shows the day's deepest state, not only start and end (the charger
+        // refills it to the start: start = end + refill).
+        assert!(
+            e.storage_min_kwh <= e.storage_end_kwh && e.storage_min_kwh >= 0.2 * 1400.0 - 1e-9,
+            "{}",
+            show(&big_one)
+        );
+        assert!(e.storage_min_kwh < e.storage_start_kwh - 100.0);
+        // Its pantograph, fixed in size, is one of its sizes (issue 20, item 6: it was null).
+        let architecture = s.catalog.architectures.iter().position(|a| a.id == "battery_electric").unwrap();
+        let problem = TrackProblem { space: &s, architecture, objectives: vec![] };
+        let x: Vec<f64> = s.catalog.architectures[architecture].variables.iter().map(|v| v.low).collect();
+        assert_eq!(problem.decode(&x).sized("overhead_line_kw"), Some(FIXED_OVERHEAD_LINE_KW));
         // The smaller battery becomes feasible with chargers at the termini (it also charges
         // during the reversal at Immenstadt) that give back the run's energy in the turnaround.
         let charged = bemu(&s, 900.0, 2000.0);
