@@ -81,10 +81,11 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Read the rail network of an OSM PBF extract (the OSM stage alone) and print what it
-    /// holds as JSON: rail ways, stops, train routes, nodes.
+    /// Read the rail network of an OSM extract (the OSM stage alone) and print what it holds
+    /// as JSON: rail ways, stops, line relations, nodes.
     Osm {
-        /// OSM PBF file.
+        /// OSM extract: PBF (.osm.pbf), OSM XML (.osm), or OSM XML compressed with gzip or
+        /// bzip2 (.osm.gz, .osm.bz2); the format is told by the file's first bytes.
         pbf: PathBuf,
     },
     /// Reproduce what torpa claims from the paper — Table 1 (mass model) and Table 3
@@ -223,6 +224,7 @@ fn osm_summary(pbf: &std::path::Path) -> anyhow::Result<()> {
         "route_kinds": filter.routes,
         "rail_nodes": net.nodes.len(),
         "rail_nodes_outside_extract": net.missing_nodes,
+        "relations_seen": net.relations_seen,
         "seconds": seconds,
         "mb_per_s": size as f64 / 1e6 / seconds,
     });

@@ -295,7 +295,11 @@ fn table(rows: &[Row], ids: &[&str]) -> anyhow::Result<DataFrame> {
         Column::new("line".into(), rows.iter().map(|r| r.info.line.clone()).collect::<Vec<_>>()),
         Column::new("length_m".into(), rows.iter().map(|r| r.info.track.length_m()).collect::<Vec<_>>()),
         Column::new("electrified_share".into(), rows.iter().map(|r| r.info.electrified_share).collect::<Vec<_>>()),
-        Column::new("timetable".into(), rows.iter().map(|r| r.info.timetable.clone()).collect::<Vec<_>>()),
+        crate::output::parquet::optional_enum_column(
+            "timetable",
+            rows.iter().map(|r| r.info.timetable.as_deref()).collect(),
+            &crate::etl::tracks::TIMETABLE_KINDS,
+        )?,
         enum_column("best_architecture", rows.iter().map(|r| arch(&r.best)).collect(), &arch_ids)?,
     ];
     for (k, v) in SIZE_VARIABLES.iter().enumerate() {

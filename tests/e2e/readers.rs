@@ -61,7 +61,7 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
             "int": ["population", "generations", "evaluations"], "list": ["objectives"]}),
         serde_json::json!({"name": "errors", "path": results.join("errors"), "hive": true}),
         serde_json::json!({"name": "summary", "path": summary.join("summary.parquet"), "hive": false,
-            "category": ["best_architecture", "best_zero_emission_architecture"],
+            "category": ["best_architecture", "best_zero_emission_architecture", "timetable"],
             "list": ["best_charger_stations", "zero_emission_charger_stations"]}),
         serde_json::json!({"name": "timeseries", "path": sim.join("timeseries.parquet"), "hive": false,
             "bool": ["diesel_on"], "int": ["section"], "category": ["state"]}),

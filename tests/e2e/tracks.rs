@@ -738,3 +738,91 @@ fn the_two_directions_of_a_line_are_mirror_images() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Blob boundaries of a PBF file: each blob is a 4-byte big-endian header length, a
+/// BlobHeader (protobuf; field 3, `datasize`, is the blob's length) and the blob.
+fn pbf_blob_ends(bytes: &[u8]) -> Vec<usize> {
+    let (mut ends, mut pos) = (Vec::new(), 0);
+    while pos + 4 <= bytes.len() {
+        let header_len = u32::from_be_bytes(bytes[pos..pos + 4].try_into().unwrap()) as usize;
+        let header = &bytes[pos + 4..pos + 4 + header_len];
+        // Walk the header's fields to the varint of field 3 (tag 0x18).
+        let (mut i, mut datasize) = (0, None);
+        let varint = |i: &mut usize| {
+            let (mut v, mut shift) = (0usize, 0);
+            loop {
+                let b = header[*i];
+                *i += 1;
+                v |= ((b & 0x7f) as usize) << shift;
+                shift += 7;
+                if b & 0x80 == 0 {
+                    return v;
+                }
+            }
+        };
+        while i < header.len() {
+            let tag = varint(&mut i);
+            match (tag >> 3, tag & 7) {
+                (3, 0) => datasize = Some(varint(&mut i)),
+                (_, 0) => {
+                    varint(&mut i);
+                }
+                (_, 2) => {
+                    let n = varint(&mut i);
+                    i += n;
+                }
+                _ => panic!("unexpected wire type in a BlobHeader"),
+            }
+        }
+        pos += 4 + header_len + datasize.expect("a BlobHeader states its datasize");
+        ends.push(pos);
+    }
+    ends
+}
+
+/// `torpa osm` (issue 20, item 6): its help names every format it reads, and an extract cut
+/// at a block boundary (valid, but ending before its relations) is said to end so; a region's
+/// area that misses the extract is said once, not once for every line.
+#[test]
+fn osm_says_what_it_reads_and_a_cut_extract_or_a_missed_area_is_said_once() {
+    let o = torpa(&["osm", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(help.contains("OSM XML") && help.contains("gzip") && help.contains("PBF"), "{help}");
+    let Some(data) = sample_data() else { return };
+    let dir = out_dir("osm-cut");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bytes = std::fs::read(data.join("osm/heidelberg.test.pbf")).unwrap();
+    let ends = pbf_blob_ends(&bytes);
+    assert_eq!(*ends.last().unwrap(), bytes.len(), "the blobs tile the file");
+    // The longest prefix, at a blob boundary, that still has rail ways but no relation.
+    let mut found = false;
+    for &end in ends.iter().rev().skip(1) {
+        let cut = dir.join("cut.osm.pbf");
+        std::fs::write(&cut, &bytes[..end]).unwrap();
+        let o = torpa(&["osm", cut.to_str().unwrap()]);
+        if !o.status.success() {
+            continue; // no rail ways in so short a prefix
+        }
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        if j["relations_seen"] == 0 && j["rail_ways"].as_u64().unwrap() > 0 {
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert!(stderr.contains("ends without relations"), "{stderr}");
+            found = true;
+            break;
+        }
+    }
+    assert!(found, "a prefix of the extract with ways and no relations");
+    // The lauf region moved 1° east: its area misses the extract.
+    let region = std::fs::read_to_string(root().join("config/regions/lauf.toml"))
+        .unwrap()
+        .replace("bbox = [11.247, 49.499, 11.308, 49.530]", "bbox = [12.247, 49.499, 12.308, 49.530]");
+    assert!(region.contains("12.247"));
+    let region_file = dir.join("lauf-east.toml");
+    std::fs::write(&region_file, region).unwrap();
+    let o = tracks(&region_file, &data, &dir.join("out"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(stderr.matches("misses the OSM extract").count(), 1, "{stderr}");
+    assert!(!stderr.contains("fewer than two stops"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -111,6 +111,8 @@ pub struct RailNetwork {
     /// Way nodes without coordinates: the extract was clipped there (the ways are cut at
     /// the last covered node by routing; the quality report counts them).
     pub missing_nodes: usize,
+    /// Relations of any kind in the file.
+    pub relations_seen: u64,
 }
 
 /// `maxspeed` text to km/h: "80", "80 mph", "80;60" (the lower), "none"/"signals" → None; a
@@ -196,6 +198,7 @@ struct Pass1 {
     /// (relation, node) of node members without a role: stops only if the node is one.
     roleless: Vec<(i64, i64)>,
     rail_ways_seen: usize,
+    relations_seen: u64,
     elements: u64,
 }
 
@@ -206,6 +209,7 @@ impl Pass1 {
         self.routes.extend(o.routes);
         self.roleless.extend(o.roleless);
         self.rail_ways_seen += o.rail_ways_seen;
+        self.relations_seen += o.relations_seen;
         self.elements += o.elements;
         self
     }
@@ -309,6 +313,7 @@ impl Keep<'_> {
         members: &[(bool, bool, i64, String)],
         tags: &BTreeMap<String, String>,
     ) {
+        out.relations_seen += 1;
         if tags.get("type").map(String::as_str) != Some("route")
             || !tags.get("route").is_some_and(|r| self.filter.routes.contains(r))
         {
@@ -350,6 +355,7 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
         nodes,
         rail_ways_seen: pass1.rail_ways_seen,
         missing_nodes,
+        relations_seen: pass1.relations_seen,
     };
     // Deterministic order whatever the decoding threads did.
     net.ways.sort_by_key(|w| w.id);
@@ -366,6 +372,15 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
             "osm: {} has no railway={} ways: the region has no rail, or the extract is filtered",
             path.display(),
             filter.kinds.join("/")
+        );
+    }
+    if net.relations_seen == 0 {
+        // An extract is sorted nodes, ways, relations: one cut short (a download broken at a
+        // block boundary) reads as valid and ends before its relations.
+        tracing::warn!(
+            "osm: {} ends without relations: no line relations can be read from it (a rail-only extract has none; \
+             a file cut short ends so — fetch it again if it should have some)",
+            path.display()
         );
     }
     Ok(net)

@@ -433,6 +433,23 @@ pub fn plan_region(
     feeds: &[(String, GtfsRail)],
     m: &Matcher,
 ) -> (Vec<LinePlan>, Vec<String>) {
+    // An area that misses the extract is said once, not once for every line.
+    if !net.nodes.values().any(|&(lat, lon)| region.contains(lat, lon)) {
+        let (lats, lons): (Vec<f64>, Vec<f64>) = net.nodes.values().copied().unzip();
+        let span = |v: &[f64]| {
+            (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+        };
+        let ((s, n), (w, e)) = (span(&lats), span(&lons));
+        return (
+            vec![],
+            vec![format!(
+                "the region's area {:?} (west, south, east, north) misses the OSM extract: none of its {} rail nodes \
+                 lies inside (they span {w:.3}…{e:.3} E, {s:.3}…{n:.3} N); no line can be built",
+                region.bbox,
+                net.nodes.len()
+            )],
+        );
+    }
     let mut plans: Vec<LinePlan> = Vec::new();
     let mut skipped = Vec::new();
     let mut keys: HashMap<String, String> = HashMap::new();

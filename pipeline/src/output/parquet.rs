@@ -11,7 +11,7 @@
 use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetWriter, SchemaExt};
 
 /// The version of torpa's table layouts; raised whenever a table's columns change meaning.
-pub const SCHEMA_VERSION: &str = "3";
+pub const SCHEMA_VERSION: &str = "4";
 
 /// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`].
 pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
@@ -34,6 +34,15 @@ pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
 /// every file, so that partitions concatenate), read as a dictionary by pyarrow, a
 /// `category` by pandas and a string by DuckDB.
 pub fn enum_column(name: &str, values: Vec<&str>, categories: &[&str]) -> anyhow::Result<polars::prelude::Column> {
+    optional_enum_column(name, values.into_iter().map(Some).collect(), categories)
+}
+
+/// An enumeration column with nulls where a row has no value.
+pub fn optional_enum_column(
+    name: &str,
+    values: Vec<Option<&str>>,
+    categories: &[&str],
+) -> anyhow::Result<polars::prelude::Column> {
     use polars::prelude::{Column, DataType, FrozenCategories};
     let dtype = DataType::from_frozen_categories(
         FrozenCategories::new(categories.iter().copied()).map_err(|e| anyhow::anyhow!("{name} categories: {e}"))?,
@@ -103,5 +112,16 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// The README states the schema the files carry (issue 20, item 6: it said 2 of files
+    /// that said 3).
+    #[test]
+    fn the_readme_states_the_schema_version() {
+        let readme = include_str!("../../../README.md");
+        assert!(
+            readme.contains(&format!("`torpa:schema`, now {SCHEMA_VERSION})")),
+            "README.md: torpa:schema is {SCHEMA_VERSION}"
+        );
     }
 }
