@@ -592,14 +592,19 @@ fn optimize_track(
     table(&mut staged, "designs", &designs)?;
     table(&mut staged, "pareto", &front)?;
     table(&mut staged, "best", &best)?;
-    crate::output::plot::write_pareto(
-        &space,
-        &o.objectives,
-        &designs,
-        &front,
-        &out.join("plots").join(format!("region={region}")).join(format!("{track_id}.svg")),
-        &mut staged,
-    )?;
+    let names: Vec<String> = space.catalog.architectures.iter().map(|a| a.name.clone()).collect();
+    let plot = crate::output::pareto::FrontPlot {
+        title: &space.track.name,
+        objectives: &o.objectives,
+        architectures: &names,
+        evaluated: designs.len(),
+        cloud: designs.iter().filter(|r| on_front_candidate(r)).map(|r| r.individual.eval.objectives.clone()).collect(),
+        front: front.iter().map(|r| (r.design.architecture, r.individual.eval.objectives.clone())).collect(),
+    };
+    let plot_path = out.join("plots").join(format!("region={region}")).join(format!("{track_id}.svg"));
+    staged
+        .add(&plot_path, crate::output::pareto::svg(&plot, None).as_bytes())
+        .with_context(|| format!("writing {}", plot_path.display()))?;
     let seconds = started.elapsed().as_secs_f64();
     let runs = DataFrame::new(
         1,

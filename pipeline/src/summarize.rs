@@ -3,8 +3,9 @@
 //! architecture (lowest life-cycle cost of all feasible designs), the best zero-emission one
 //! and what it costs over the best, the CO₂ saved against today's diesel, and the
 //! infrastructure each needs. Writes `summary.parquet`, `summary.md` (region totals first),
-//! `summary.geojson` (each line with its recommendation) and `summary.svg` (the lines on a
-//! map coloured by recommendation, and tracks per architecture).
+//! `summary.geojson` (each line with its recommendation), `summary.svg` (the lines on a map
+//! coloured by recommendation, labelled, with their stations, and tracks per architecture)
+//! and `plots/region=R/<track>.svg`, each track's Pareto plot on axes common to its region's tracks.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -139,6 +140,83 @@ fn read_best(results: &Path) -> anyhow::Result<BTreeMap<String, (String, Vec<Bes
     Ok(out)
 }
 
+/// One track's front and feasible designs from `pareto/` and `designs/`, as the Pareto plot
+/// takes them (architectures as catalogue indices).
+struct TrackFront {
+    objectives: Vec<String>,
+    evaluated: usize,
+    cloud: Vec<Vec<f64>>,
+    front: Vec<(usize, Vec<f64>)>,
+}
+
+fn read_front(results: &Path, region: &str, track: &str, catalog: &ArchitectureCatalog) -> anyhow::Result<TrackFront> {
+    let part = |table: &str| {
+        results.join(table).join(format!("region={region}")).join(format!("track={track}")).join("part-0.parquet")
+    };
+    let (designs, pareto) = (
+        crate::output::parquet::read_checked(&part("designs"))?,
+        crate::output::parquet::read_checked(&part("pareto"))?,
+    );
+    let objectives: Vec<String> =
+        designs.get_column_names().iter().filter_map(|c| c.strip_prefix("objective_").map(str::to_string)).collect();
+    let points = |df: &DataFrame| -> anyhow::Result<Vec<Option<Vec<f64>>>> {
+        let cols: Vec<Vec<Option<f64>>> =
+            objectives.iter().map(|o| f64_col(df, &format!("objective_{o}"))).collect::<anyhow::Result<_>>()?;
+        Ok((0..df.height()).map(|i| cols.iter().map(|c| c[i]).collect()).collect())
+    };
+    let feasible = bool_col(&designs, "feasible")?;
+    let cloud = points(&designs)?.into_iter().zip(feasible).filter_map(|(o, f)| o.filter(|_| f)).collect();
+    let arch = str_col(&pareto, "architecture")?;
+    let front = points(&pareto)?
+        .into_iter()
+        .zip(arch)
+        .filter_map(|(o, a)| {
+            let a = a?;
+            Some((catalog.architectures.iter().position(|c| c.id == a).unwrap_or(usize::MAX), o?))
+        })
+        .collect();
+    Ok(TrackFront { objectives, evaluated: designs.height(), cloud, front })
+}
+
+/// Each track's Pareto plot, on axes and a marker scale common to its region's tracks, into
+/// `out/plots/`; a track whose tables do not read is left out with a warning.
+fn write_fronts(rows: &[Row], results: &Path, out: &Path, catalog: &ArchitectureCatalog) -> anyhow::Result<()> {
+    let names: Vec<String> = catalog.architectures.iter().map(|a| a.name.clone()).collect();
+    let mut fronts: Vec<(&Row, TrackFront)> = Vec::new();
+    for r in rows {
+        match read_front(results, &r.region, &r.info.track.id, catalog) {
+            Ok(f) => fronts.push((r, f)),
+            Err(e) => tracing::warn!(track = %r.info.track.id, "no Pareto plot: {e:#}"),
+        }
+    }
+    let plots: Vec<(&Row, crate::output::pareto::FrontPlot)> = fronts
+        .iter()
+        .map(|(r, f)| {
+            let plot = crate::output::pareto::FrontPlot {
+                title: &r.info.track.name,
+                objectives: &f.objectives,
+                architectures: &names,
+                evaluated: f.evaluated,
+                cloud: f.cloud.clone(),
+                front: f.front.clone(),
+            };
+            (*r, plot)
+        })
+        .collect();
+    let regions: std::collections::BTreeSet<&str> = plots.iter().map(|(r, _)| r.region.as_str()).collect();
+    for region in regions {
+        let mine: Vec<&(&Row, crate::output::pareto::FrontPlot)> =
+            plots.iter().filter(|(r, _)| r.region == region).collect();
+        let scales = crate::output::pareto::Scales::covering(&mine.iter().map(|(_, p)| p).collect::<Vec<_>>());
+        for (r, p) in mine {
+            let path = out.join("plots").join(format!("region={region}")).join(format!("{}.svg", r.info.track.id));
+            ddm::atomic::write(&path, crate::output::pareto::svg(p, scales.as_ref()).as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// The tracks of a folder; a file that does not read is left out and named in `unreadable`.
 fn read_tracks(dir: &Path, unreadable: &mut Vec<String>) -> anyhow::Result<Vec<TrackInfo>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -267,6 +345,7 @@ pub fn run(args: &Args, catalog: &ArchitectureCatalog) -> anyhow::Result<()> {
     let geo = geojson(&rows, &paths, catalog);
     ddm::atomic::write(&args.out.join("summary.geojson"), serde_json::to_string(&geo)?.as_bytes())?;
     ddm::atomic::write(&args.out.join("summary.svg"), svg(&rows, &paths, catalog).as_bytes())?;
+    write_fronts(&rows, &args.results, &args.out, catalog)?;
     tracing::info!(tracks = rows.len(), left_out = missing.len(), out = %args.out.display(), "summarised");
     if !unreadable.is_empty() {
         return Err(crate::exit::PartialFailure {
@@ -445,18 +524,84 @@ fn geojson(
     serde_json::json!({"type": "FeatureCollection", "features": features})
 }
 
-/// The lines on a map (equirectangular, scaled by the cosine of the mean latitude) coloured
-/// by recommendation, the legend beside it, and a bar chart of tracks per architecture.
+/// A line's label on the map: its ref ("S5", "RB68"), or its name cut to 14 characters where
+/// it has no ref.
+fn map_label(line: &str) -> String {
+    if line.chars().count() <= 14 {
+        line.to_string()
+    } else {
+        format!("{}…", line.chars().take(13).collect::<String>())
+    }
+}
+
+/// A line's name in the map's list, without the ref it begins with ("S5: S-Bahn S5: …").
+fn list_name(r: &Row) -> &str {
+    let name = r.info.track.name.as_str();
+    match r.info.line.as_deref().and_then(|l| name.strip_prefix(l)) {
+        Some(rest) if !rest.trim_start_matches([':', ' ']).is_empty() => rest.trim_start_matches([':', ' ']),
+        _ => name,
+    }
+}
+
+/// A label's box on the map, to keep labels from covering one another.
+#[derive(Clone, Copy)]
+struct LabelBox(f64, f64, f64, f64);
+
+impl LabelBox {
+    fn around(x: f64, y: f64, chars: usize, size: f64) -> LabelBox {
+        let w = 0.62 * size * chars as f64 + 6.0;
+        LabelBox(x - w / 2.0, y - size, x + w / 2.0, y + 4.0)
+    }
+    fn overlaps(&self, o: &LabelBox) -> bool {
+        self.0 < o.2 && o.0 < self.2 && self.1 < o.3 && o.1 < self.3
+    }
+}
+
+/// The point at `share` of a polyline's length (in map pixels).
+fn point_along(points: &[(f64, f64)], share: f64) -> Option<(f64, f64)> {
+    let lengths: Vec<f64> = points.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).collect();
+    let total: f64 = lengths.iter().sum();
+    let mut left = share.clamp(0.0, 1.0) * total;
+    for (k, l) in lengths.iter().enumerate() {
+        if left <= *l && *l > 0.0 {
+            let f = left / l;
+            let (a, b) = (points[k], points[k + 1]);
+            return Some((a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1)));
+        }
+        left -= l;
+    }
+    points.last().copied()
+}
+
+/// The region on a map (equirectangular, scaled by the cosine of the mean latitude): each line
+/// coloured by its recommendation and labelled with its ref, dashed where no zero-emission
+/// design is feasible, the stations with their names; beside it the lines with their
+/// recommendation by name, and tracks per recommended architecture.
 fn svg(rows: &[Row], paths: &BTreeMap<String, Vec<Vec<[f64; 2]>>>, catalog: &ArchitectureCatalog) -> String {
-    let (w, h, map_w, margin): (f64, f64, f64, f64) = (1000.0, 560.0, 600.0, 30.0);
-    let lines: Vec<(Vec<Vec<[f64; 2]>>, &str)> = rows
-        .iter()
-        .map(|r| (lines_of(r, paths), r.best.as_ref().map_or("#999999", |b| color_of(catalog, &b.architecture))))
-        .collect();
-    let pts: Vec<[f64; 2]> = lines.iter().flat_map(|(l, _)| l.iter().flatten().copied()).collect();
+    let name_of =
+        |id: &str| catalog.architectures.iter().find(|a| a.id == id).map_or(id.to_string(), |a| a.name.clone());
+    let (map_w, margin, list_x): (f64, f64, f64) = (640.0, 30.0, 680.0);
+    // Tracks per recommended architecture, in catalogue order.
+    let mut per: BTreeMap<usize, (String, usize)> = BTreeMap::new();
+    for r in rows {
+        let (i, id) = r.best.as_ref().map_or((usize::MAX, String::new()), |b| {
+            (
+                catalog.architectures.iter().position(|a| a.id == b.architecture).unwrap_or(usize::MAX - 1),
+                b.architecture.clone(),
+            )
+        });
+        per.entry(i).or_insert((id, 0)).1 += 1;
+    }
+    let list_h = 40.0 + 32.0 * rows.len() as f64;
+    let w = 1280.0;
+    let h = (90.0 + list_h + 50.0 + 24.0 * per.len() as f64).max(600.0);
     let mut out = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12"><rect width="100%" height="100%" fill="white"/><text x="{margin}" y="20" font-size="15">Recommended propulsion per line (lowest life-cycle cost of the feasible designs)</text>"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12"><rect width="100%" height="100%" fill="white"/><text x="{margin}" y="22" font-size="15">Recommended propulsion per line (lowest life-cycle cost of the feasible designs)</text>"#
     );
+    let lines: Vec<Vec<Vec<[f64; 2]>>> = rows.iter().map(|r| lines_of(r, paths)).collect();
+    let pts: Vec<[f64; 2]> = lines.iter().flat_map(|l| l.iter().flatten().copied()).collect();
+    let label = |r: &Row| map_label(r.info.line.as_deref().unwrap_or(&r.info.track.id));
+    let color = |r: &Row| r.best.as_ref().map_or("#999999", |b| color_of(catalog, &b.architecture));
     if !pts.is_empty() {
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for p in &pts {
@@ -464,15 +609,76 @@ fn svg(rows: &[Row], paths: &BTreeMap<String, Vec<Vec<[f64; 2]>>>, catalog: &Arc
         }
         let k = ((y0 + y1) / 2.0).to_radians().cos();
         let span = ((x1 - x0) * k).max(y1 - y0).max(1e-6);
-        let scale = (map_w - 2.0 * margin).min(h - 2.0 * margin - 30.0) / span;
-        let px = |p: [f64; 2]| (margin + (p[0] - x0) * k * scale, 40.0 + (y1 - p[1]) * scale);
-        for (legs, color) in &lines {
+        let scale = (map_w - 2.0 * margin).min(h - 2.0 * margin - 60.0) / span;
+        let px = |p: [f64; 2]| (margin + (p[0] - x0) * k * scale, 50.0 + (y1 - p[1]) * scale);
+        for (r, legs) in rows.iter().zip(&lines) {
+            let dash = if r.zero.is_none() { r#" stroke-dasharray="7 4""# } else { "" };
             for leg in legs {
                 let d: Vec<String> = leg.iter().map(|&p| px(p)).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
                 let _ = write!(
                     out,
-                    r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="3"/>"#,
-                    d.join(" ")
+                    r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="3"{dash}/>"#,
+                    d.join(" "),
+                    color(r)
+                );
+            }
+        }
+        // Stations, once each, named where the name does not cover another label.
+        let mut placed: Vec<LabelBox> = Vec::new();
+        let mut seen = std::collections::BTreeSet::new();
+        let mut stations = Vec::new();
+        for r in rows {
+            for st in &r.info.track.stations {
+                if let (Some(lat), Some(lon)) = (st.lat_deg, st.lon_deg)
+                    && seen.insert(st.id.clone())
+                {
+                    stations.push((px([lon, lat]), st.name.clone()));
+                }
+            }
+        }
+        for ((x, y), _) in &stations {
+            let _ = write!(
+                out,
+                r##"<circle cx="{x:.1}" cy="{y:.1}" r="3.5" fill="white" stroke="#222" stroke-width="1.2"/>"##
+            );
+        }
+        // Line labels first (at a different share of each line's length, so that lines on one
+        // track do not label one spot), then the station names around them.
+        for (n, (r, legs)) in rows.iter().zip(&lines).enumerate() {
+            let poly: Vec<(f64, f64)> = legs.iter().flatten().map(|&p| px(p)).collect();
+            let text = label(r);
+            let chosen = (0..12)
+                .map(|t| ((n as f64 + 1.0) / (rows.len() as f64 + 1.0) + t as f64 * 0.07).fract())
+                .filter_map(|share| point_along(&poly, share))
+                .map(|(x, y)| (x, y - 8.0))
+                .find(|&(x, y)| {
+                    !placed.iter().any(|b| b.overlaps(&LabelBox::around(x, y, text.chars().count(), 11.0)))
+                });
+            if let Some((x, y)) = chosen {
+                let b = LabelBox::around(x, y, text.chars().count(), 11.0);
+                placed.push(b);
+                let _ = write!(
+                    out,
+                    r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" rx="3" fill="white" stroke="{}" stroke-width="1.5"/><text x="{x:.1}" y="{y:.1}" font-size="11" text-anchor="middle">{}</text>"#,
+                    b.0,
+                    b.1 - 1.0,
+                    b.2 - b.0,
+                    b.3 - b.1 + 1.0,
+                    color(r),
+                    xml_escape(&text)
+                );
+            }
+        }
+        for ((x, y), name) in &stations {
+            let b = LabelBox(*x + 5.0, *y - 12.0, *x + 8.0 + 5.3 * name.chars().count() as f64, *y + 1.0);
+            if !placed.iter().any(|p| p.overlaps(&b)) {
+                placed.push(b);
+                let _ = write!(
+                    out,
+                    r##"<text x="{:.1}" y="{:.1}" font-size="9" fill="#333" stroke="white" stroke-width="3" paint-order="stroke">{}</text>"##,
+                    x + 6.0,
+                    y - 3.0,
+                    xml_escape(name)
                 );
             }
         }
@@ -485,29 +691,60 @@ fn svg(rows: &[Row], paths: &BTreeMap<String, Vec<Vec<[f64; 2]>>>, catalog: &Arc
             x2 = margin + bar_km / 111.0 * scale,
         );
     }
-    // Tracks per recommended architecture.
-    let mut per: BTreeMap<usize, (String, usize)> = BTreeMap::new();
-    for r in rows {
-        let (i, id) = r.best.as_ref().map_or((usize::MAX, "none feasible".to_string()), |b| {
-            (
-                catalog.architectures.iter().position(|a| a.id == b.architecture).unwrap_or(usize::MAX - 1),
-                b.architecture.clone(),
-            )
+    // The lines: ref and name, the recommendation and the zero-emission answer, by name.
+    let _ = write!(
+        out,
+        r##"<text x="{list_x}" y="52" font-size="13">Lines (dashed on the map: no feasible zero-emission design)</text>"##
+    );
+    for (n, r) in rows.iter().enumerate() {
+        let y = 74.0 + 32.0 * n as f64;
+        let dash = if r.zero.is_none() { r#" stroke-dasharray="7 4""# } else { "" };
+        let best = r.best.as_ref().map_or("no feasible design".to_string(), |b| {
+            format!("{}, {}", name_of(&b.architecture), b.lcc_eur_per_km.map_or("—".into(), |v| format!("{v:.2} €/km")))
         });
-        per.entry(i).or_insert((id, 0)).1 += 1;
+        let zero = match (&r.zero, &r.best) {
+            (Some(z), Some(b)) if z.architecture == b.architecture => "the recommendation is zero-emission".to_string(),
+            (Some(z), _) => format!(
+                "zero-emission: {}{}",
+                name_of(&z.architecture),
+                r.premium().map_or(String::new(), |p| format!(", +{p:.2} €/km"))
+            ),
+            (None, _) => "no feasible zero-emission design".to_string(),
+        };
+        let _ = write!(
+            out,
+            r##"<line x1="{list_x}" y1="{0}" x2="{1}" y2="{0}" stroke="{2}" stroke-width="3"{dash}/><text x="{3}" y="{4}">{5}: {6}</text><text x="{3}" y="{7}" fill="#555" font-size="11">{8}; {9}</text>"##,
+            y - 4.0,
+            list_x + 24.0,
+            color(r),
+            list_x + 32.0,
+            y,
+            xml_escape(&label(r)),
+            xml_escape(list_name(r)),
+            y + 14.0,
+            xml_escape(&best),
+            xml_escape(&zero),
+        );
     }
+    // Tracks per recommended architecture.
     let max = per.values().map(|(_, n)| *n).max().unwrap_or(1) as f64;
-    let (bx, bw) = (map_w + 160.0, w - map_w - 190.0);
-    let _ = write!(out, r#"<text x="{}" y="52">Tracks per recommended architecture</text>"#, map_w + 10.0);
+    let top = 74.0 + list_h;
+    let (bx, bw) = (list_x + 330.0, w - list_x - 380.0);
+    let _ = write!(
+        out,
+        r#"<text x="{list_x}" y="{}" font-size="13">Tracks per recommended architecture</text>"#,
+        top - 14.0
+    );
     for (row, (_, (id, n))) in per.iter().enumerate() {
-        let y = 70.0 + 26.0 * row as f64;
-        let color = color_of(catalog, id);
+        let y = top + 24.0 * row as f64;
+        let (color, name) =
+            if id.is_empty() { ("#999999", "none feasible".to_string()) } else { (color_of(catalog, id), name_of(id)) };
         let _ = write!(
             out,
             r#"<text x="{}" y="{}" text-anchor="end">{}</text><rect x="{bx}" y="{}" width="{:.1}" height="18" fill="{color}"/><text x="{:.1}" y="{}">{n}</text>"#,
             bx - 6.0,
             y + 13.0,
-            xml_escape(id),
+            xml_escape(&name),
             y,
             bw * *n as f64 / max,
             bx + bw * *n as f64 / max + 4.0,
@@ -516,4 +753,49 @@ fn svg(rows: &[Row], paths: &BTreeMap<String, Vec<Vec<[f64; 2]>>>, catalog: &Arc
     }
     out.push_str("</svg>\n");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn best(architecture: &str, zero_emission: bool) -> Best {
+        Best {
+            architecture: architecture.into(),
+            feasible: true,
+            zero_emission,
+            sizes: [None; N_SIZES],
+            lcc_eur_per_km: Some(2.5),
+            co2_wtw_kg_per_km: Some(5.0),
+            co2_wtw_t_per_year: Some(400.0),
+        }
+    }
+
+    /// The map labels each line, draws every station once, names architectures as the plots
+    /// do, and dashes a line with no feasible zero-emission design (issue 20, item 8).
+    #[test]
+    fn the_map_labels_lines_draws_stations_and_marks_lines_without_a_zero_emission_design() {
+        let track = ddm::track::read_track_str(crate::DEFAULT_TRACK, "ulm").unwrap();
+        let catalog = crate::optimize::default_catalog().unwrap();
+        let row = |line: &str, zero: Option<Best>| Row {
+            info: TrackInfo { track: track.clone(), line: Some(line.into()), timetable: None, electrified_share: 0.0 },
+            region: "r".into(),
+            best: Some(best("diesel_flywheel", false)),
+            zero,
+            baseline: None,
+        };
+        let rows = [row("RE 17", None), row("RB 99", Some(best("battery_electric", true)))];
+        let svg = svg(&rows, &BTreeMap::new(), &catalog);
+        assert!(svg.contains(">RE 17<") && svg.contains(">RB 99<"), "each line labelled on the map");
+        let stations = track.stations.iter().filter(|s| s.lat_deg.is_some()).count();
+        assert_eq!(svg.matches(r##"stroke="#222""##).count(), stations, "each station once, though two lines call");
+        let name = |id: &str| catalog.architectures.iter().find(|a| a.id == id).unwrap().name.clone();
+        assert!(
+            svg.contains(&xml_escape(&name("diesel_flywheel"))) && svg.contains(&xml_escape(&name("battery_electric")))
+        );
+        assert!(!svg.contains(">diesel_flywheel<") && !svg.contains("battery_electric"), "names, not ids");
+        // The line without a zero-emission design is dashed, on the map and in the list.
+        assert!(svg.contains("no feasible zero-emission design"));
+        assert_eq!(svg.matches("stroke-dasharray").count(), 2, "its map line and its list entry");
+    }
 }

@@ -208,6 +208,23 @@ fn heidelberg_default_batch_is_sane() {
     let geo: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(summary.join("summary.geojson")).unwrap()).unwrap();
     assert_eq!(geo["features"].as_array().unwrap().len(), files.len());
-    assert!(std::fs::read_to_string(summary.join("summary.svg")).unwrap().contains("<polyline"));
+    let map = std::fs::read_to_string(summary.join("summary.svg")).unwrap();
+    assert!(map.contains("<polyline"));
+    // The map draws every station of the region once (issue 20, item 8) and names the
+    // recommendation as the plots do.
+    let stations = ParquetReader::new(std::fs::File::open(tracks.join("stations.parquet")).unwrap()).finish().unwrap();
+    assert_eq!(map.matches(r##"stroke="#222""##).count(), stations.height());
+    assert!(map.contains("Electric multiple unit on the overhead line") && !map.contains(">emu<"));
+    // Each track's Pareto plot, on axes common to the region: the main panel's frame and
+    // ticks are the same in every plot.
+    let axes = |t: &str| {
+        let svg = std::fs::read_to_string(summary.join("plots/region=heidelberg").join(format!("{t}.svg"))).unwrap();
+        let from = svg.find("<rect x=\"90\"").expect("the main panel");
+        svg[from..from + svg[from..].find("<circle").unwrap()].to_string()
+    };
+    let first = axes(&ids[0]);
+    for id in &ids[1..] {
+        assert_eq!(axes(id), first, "{id}: other axes than {}", ids[0]);
+    }
     std::fs::remove_dir_all(dir).unwrap();
 }
