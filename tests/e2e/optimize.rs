@@ -419,6 +419,48 @@ fn temporary_files_stay_out_of_the_tables_and_a_killed_runs_are_removed() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// Regions name the results' folders too (issue 20, item 6): `x/../../esc` wrote outside
+/// `--out`, and `a/b`, `..` or an empty region made invalid hive paths. Each is refused before
+/// any work, naming it; so is a tracks folder whose name is no region.
+#[test]
+fn regions_are_path_safe() {
+    let dir = out_dir("regions");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("out");
+    for region in ["x/../../esc", "a/b", "..", "", "with space"] {
+        let o = torpa(&[
+            "optimize",
+            "--out",
+            out.to_str().unwrap(),
+            "--region",
+            region,
+            "--population",
+            "8",
+            "--generations",
+            "0",
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{region:?}");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(stderr.contains(&format!("region {region:?} is not a path-safe name")), "{region:?}: {stderr}");
+    }
+    assert!(
+        !out.exists() && !dir.join("esc").exists() && !dir.parent().unwrap().join("esc").exists(),
+        "nothing written"
+    );
+    let tracks = dir.join("my tracks");
+    std::fs::create_dir_all(&tracks).unwrap();
+    small_tracks(&tracks);
+    let o = torpa(&["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("the folder's name is the region"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!out.exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// Track ids name the results' folders (issue 14): an id that is not path-safe is a data
 /// error of that track (nothing written outside `--out`), two files with one id are refused
 /// before any work naming both, and an error row goes once its track is fixed.

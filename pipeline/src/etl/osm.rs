@@ -313,7 +313,6 @@ impl Keep<'_> {
         members: &[(bool, bool, i64, String)],
         tags: &BTreeMap<String, String>,
     ) {
-        out.relations_seen += 1;
         if tags.get("type").map(String::as_str) != Some("route")
             || !tags.get("route").is_some_and(|r| self.filter.routes.contains(r))
         {
@@ -404,6 +403,9 @@ fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<Read> {
                 // Tags are copied into a map only for the elements that can matter: most nodes
                 // carry no `railway` / `public_transport` key, most ways are not railways.
                 let stop_key = |k: &str| k == "railway" || k == "public_transport";
+                if matches!(element, Element::Relation(_)) {
+                    out.relations_seen += 1;
+                }
                 match element {
                     Element::Node(n) if n.tags().any(|(k, _)| stop_key(k)) => {
                         keep.node(&mut out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
@@ -490,7 +492,10 @@ fn read_xml(path: &Path, format: OsmFormat, keep: &Keep) -> anyhow::Result<Read>
             }
         }
         XmlElement::Way { id, refs, tags } => keep.way(&mut pass1, id, refs, &tags),
-        XmlElement::Relation { id, members, tags } => keep.relation(&mut pass1, id, &members, &tags),
+        XmlElement::Relation { id, members, tags } => {
+            pass1.relations_seen += 1;
+            keep.relation(&mut pass1, id, &members, &tags)
+        }
     })?;
     let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
     let mut nodes = HashMap::with_capacity(wanted.len());
