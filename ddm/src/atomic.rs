@@ -191,8 +191,12 @@ fn place(tmp: &Path, path: &Path) -> std::io::Result<()> {
         rename(&staged_top, top)
     })();
     let result = match result {
-        // Another writer put the folder in place meanwhile (shards of one run): into it.
-        Err(_) if staged.exists() && top.exists() => {
+        // Another writer put the folder in place meanwhile (shards of one run, or tracks of
+        // one): into it. Any other failure (a full disk) is the commit's.
+        Err(e)
+            if matches!(e.kind(), std::io::ErrorKind::AlreadyExists | std::io::ErrorKind::DirectoryNotEmpty)
+                && staged.exists() =>
+        {
             std::fs::create_dir_all(dir)?;
             std::fs::rename(&staged, path)
         }

@@ -74,7 +74,10 @@ fn a_batch_killed_or_out_of_disk_at_any_write_point_ends_as_if_never_interrupted
                 assert_eq!(o.status.code(), None, "point {k}: killed (by SIGABRT), not exited: {stderr}");
                 // No folder before its file (issue 20, item 6): an empty partition folder makes
                 // a hive-partitioned read of the table fail until the rerun.
+                // (Among the temporaries, where no reader looks, a kill may leave a folder a
+                // file was being moved in with; the rerun removes it, checked below.)
                 let (_, empty) = contents(&out);
+                let empty: Vec<_> = empty.into_iter().filter(|p| !p.starts_with(".torpa-tmp")).collect();
                 assert!(empty.is_empty(), "point {k}: a kill left empty folders {empty:?}");
             } else {
                 // One track failed for want of space, the other is done: a failed write (exit

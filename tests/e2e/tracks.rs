@@ -423,7 +423,7 @@ fn broken_sources_fail_naming_the_source_and_the_stage() {
     fails_with(
         &tracks(&region, &data, &d.join("out")),
         &d.join("out"),
-        &["no track could be built", "inside the region's area"],
+        &["no track could be built", "misses the OSM extract"],
     );
 
     // A mirror without the source.
