@@ -714,8 +714,9 @@ impl DesignSpace {
             let runs = (cfg.service.daily_range_km / distance_km).ceil().max(1.0);
             let day_j = if used_j > 0.0 { used_j + (runs - 1.0) * (used_j - recharge_j).max(0.0) } else { 0.0 };
             day_min_j = balance.start_j - day_j + (balance.run_min_j - balance.end_j).min(0.0);
-            let available_j = balance.start_j - bill.storage.iter().map(|w| w.min_j).sum::<f64>();
-            (day_j - available_j) / balance.usable_j
+            // Never below the window, within the day's last run too: a run that dips below
+            // where it ends (it recharges on the way, at a reversal) dips so in every run.
+            (bill.storage.iter().map(|w| w.min_j).sum::<f64>() - day_min_j) / balance.usable_j
         } else {
             0.0
         };
@@ -1166,6 +1167,21 @@ mod tests {
         assert!(feasible(&charged), "{:?}", charged.constraints);
         assert_eq!(get(&charged, "diesel_l"), 0.0);
         assert!(get(&charged, "electricity_kwh") > 0.0);
+        // Feasible only where the day's deepest state stays in the window, the dip within the
+        // day's last run included (Immenstadt's reversal recharges mid-run, so the run dips
+        // below where it ends): 936 kWh with 1560 kW chargers, the front's cheapest before,
+        // ended its last run at 241 kWh and dipped to 91 kWh in it, below the 187 kWh floor.
+        for (kwh, kw) in [(900.0, 2000.0), (936.0, 1560.0), (1200.0, 1500.0), (1400.0, 2500.0)] {
+            let r = bemu(&s, kwh, kw);
+            let floor = 0.2 * kwh;
+            assert_eq!(
+                r.constraints[5] <= 0.0,
+                get(&r, "storage_min_kwh") >= floor - 1e-9,
+                "{kwh} kWh, {kw} kW: {}",
+                show(&r)
+            );
+        }
+        assert!(bemu(&s, 936.0, 1560.0).constraints[5] > 0.0, "its day runs below the window");
         // A charger too weak to give the energy back in the turnaround is not enough.
         let weak = bemu(&s, 900.0, 300.0);
         assert!(weak.constraints[0] > 0.0 || weak.constraints[5] > 0.0, "{:?}", weak.constraints);
