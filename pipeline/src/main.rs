@@ -12,6 +12,7 @@
 //! their data, each recorded (`errors/`, `report.md`), the others done; 1 an error that stopped
 //! the run (bad invocation, unreadable inputs, a failed write); 101 a crash (a panic).
 
+mod defaults;
 mod design;
 mod etl;
 mod exit;
@@ -25,12 +26,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-
-/// The embedded default inputs (`make demo`).
-pub const DEFAULT_TRACK: &str = include_str!("../../data/tracks/ulm-oberstdorf.xml");
-pub const DEFAULT_TRACK_NAME: &str = "data/tracks/ulm-oberstdorf.xml (embedded)";
-pub const DEFAULT_VEHICLE: &str = include_str!("../../config/vehicles/vt612.toml");
-pub const DEFAULT_VEHICLE_NAME: &str = "config/vehicles/vt612.toml (embedded)";
+pub use defaults::{DEFAULT_TRACK, DEFAULT_TRACK_NAME, DEFAULT_VEHICLE, DEFAULT_VEHICLE_NAME};
 
 #[derive(Parser)]
 #[command(name = "torpa", version, about = "Toolbox for Optimal Railway Propulsion Architectures")]
@@ -118,7 +114,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),
         Command::Batch(args) => optimize::run_batch(&args),
-        Command::Summarize(args) => optimize::default_catalog().and_then(|c| summarize::run(&args, &c)),
+        Command::Summarize(args) => defaults::default_catalog().and_then(|c| summarize::run(&args, &c)),
         Command::Validate(args) => validate::run(&args),
         Command::CheckTrack { files } => check_tracks(&files),
         Command::Osm { pbf } => osm_summary(&pbf),

@@ -121,7 +121,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     // The four outputs appear together or not at all: a full disk leaves the folder as it was
     // (and no folder where there was none).
     let existed = args.out.exists();
-    let tmp = args.out.join(crate::optimize::TMP_DIR);
+    let tmp = args.out.join(crate::output::hive::TMP_DIR);
     let written = (|| {
         let mut staged = ddm::atomic::Staged::new(&tmp);
         output::summary::write(&summary, &args.out.join("summary.json"), &mut staged)?;

@@ -776,7 +776,7 @@ mod tests {
     #[test]
     fn the_map_labels_lines_draws_stations_and_marks_lines_without_a_zero_emission_design() {
         let track = ddm::track::read_track_str(crate::DEFAULT_TRACK, "ulm").unwrap();
-        let catalog = crate::optimize::default_catalog().unwrap();
+        let catalog = crate::defaults::default_catalog().unwrap();
         let row = |line: &str, zero: Option<Best>| Row {
             info: TrackInfo { track: track.clone(), line: Some(line.into()), timetable: None, electrified_share: 0.0 },
             region: "r".into(),

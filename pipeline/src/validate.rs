@@ -360,7 +360,7 @@ fn efficiency(r: &ddm::RunResult, vehicle: &ddm::Vehicle) -> anyhow::Result<Effi
 }
 
 fn report() -> anyhow::Result<Report> {
-    let design = DesignConfig::parse(crate::optimize::embedded("design.toml"), "config/design.toml (embedded)")?;
+    let design = DesignConfig::parse(crate::defaults::embedded("design.toml"), "config/design.toml (embedded)")?;
     let track = ddm::track::read_track_str(crate::DEFAULT_TRACK, crate::DEFAULT_TRACK_NAME)?;
     let (dlr, _, dlr_vehicle) = drive(&track, crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
     let (paper, paper_run, paper_vehicle) = drive(&track, TORPA_PAPER_VEHICLE, TORPA_PAPER_VEHICLE_NAME)?;

@@ -208,7 +208,7 @@ mod tests {
     /// A NaN limit never binds, so it is refused, naming the key (issue 20, item 6).
     #[test]
     fn a_nan_or_non_positive_limit_is_an_error_naming_the_key() {
-        let text = crate::optimize::embedded("design.toml");
+        let text = crate::defaults::embedded("design.toml");
         for (line, bad, names) in [
             ("pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = nan", "limits.pu_mass_limit_kg = NaN"),
             ("pu_mass_limit_kg = 5000.0", "pu_mass_limit_kg = 0.0", "limits.pu_mass_limit_kg = 0"),

@@ -1,0 +1,208 @@
+//! The commands `torpa optimize` and `torpa batch`: their flags, the run's inputs (the
+//! catalogues and design settings, embedded or from files, with the command line's
+//! overrides), and the exit a batch ends with.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+
+use super::track::{Inputs, optimize_track};
+use crate::defaults::embedded;
+use crate::design::catalog::{ArchitectureCatalog, ComponentCatalog};
+use crate::design::config::DesignConfig;
+use crate::output::hive::{clean_leftovers, region_name};
+
+#[derive(clap::Args, Clone)]
+pub struct Settings {
+    /// Folder with architectures.toml, components.toml and design.toml (each optional: what
+    /// is missing there is the embedded default, the repository's config/).
+    #[arg(long)]
+    config_dir: Option<PathBuf>,
+    /// Architecture catalogue (default: --config-dir's, else the embedded config/architectures.toml).
+    #[arg(long)]
+    architectures: Option<PathBuf>,
+    /// Component catalogue (default: --config-dir's, else the embedded config/components.toml).
+    #[arg(long)]
+    components: Option<PathBuf>,
+    /// Design framework settings: train body, mass model, service, limits, optimiser (default:
+    /// --config-dir's, else the embedded config/design.toml).
+    #[arg(long)]
+    design: Option<PathBuf>,
+    /// Override the population size of config/design.toml (the whole run's: shared out
+    /// among the architectures, at least 8 each).
+    #[arg(long)]
+    population: Option<usize>,
+    /// Override the number of generations.
+    #[arg(long)]
+    generations: Option<usize>,
+    /// Override the seed.
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+#[derive(clap::Args)]
+pub struct OptimizeArgs {
+    /// Track XML; default: the embedded Ulm Hbf – Oberstdorf validation track.
+    #[arg(long)]
+    track: Option<PathBuf>,
+    #[arg(long, default_value = "out/optimize")]
+    out: PathBuf,
+    /// Region partition of the results (letters, digits, '.', '_', '-': it names a folder).
+    #[arg(long, default_value = "default", value_parser = region_name)]
+    region: String,
+    #[command(flatten)]
+    settings: Settings,
+}
+
+#[derive(clap::Args)]
+pub struct BatchArgs {
+    /// Folder of track XML files (the region is the folder's name).
+    #[arg(long)]
+    tracks: PathBuf,
+    #[arg(long, default_value = "out/results")]
+    out: PathBuf,
+    /// Run only shard i of n (0 ≤ i < n). Tracks are dealt to shards by estimated cost
+    /// (length × stops), longest first, each to the least loaded shard: deterministic, the
+    /// same in every shard's process.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Number of shards when the index comes from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID.
+    #[arg(long)]
+    shards: Option<usize>,
+    /// After the batch, summarise the region into this folder (`torpa summarize` over
+    /// `--tracks` and `--out`); for an unsharded batch — sharded ones summarise in a step
+    /// after all shards.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    #[command(flatten)]
+    settings: Settings,
+}
+
+impl Settings {
+    /// The text of one configuration file and the name errors give it: the flag's file, else
+    /// `--config-dir`'s, else the embedded default.
+    fn config_file(&self, flag: Option<&PathBuf>, file: &str) -> anyhow::Result<(String, String)> {
+        let path = flag.cloned().or_else(|| self.config_dir.as_ref().map(|d| d.join(file)).filter(|p| p.exists()));
+        match path {
+            Some(p) => Ok((
+                std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?,
+                p.display().to_string(),
+            )),
+            None => Ok((embedded(file).to_string(), format!("config/{file} (embedded)"))),
+        }
+    }
+
+    fn inputs(&self) -> anyhow::Result<Inputs> {
+        if let Some(d) = &self.config_dir
+            && !d.is_dir()
+        {
+            bail!("--config-dir {}: not a folder", d.display());
+        }
+        let (architectures, architectures_name) =
+            self.config_file(self.architectures.as_ref(), "architectures.toml")?;
+        let (components, components_name) = self.config_file(self.components.as_ref(), "components.toml")?;
+        let (design, design_name) = self.config_file(self.design.as_ref(), "design.toml")?;
+        let mut config = DesignConfig::parse(&design, &design_name)?;
+        if let Some(p) = self.population {
+            config.optimizer.population = p;
+        }
+        if let Some(g) = self.generations {
+            config.optimizer.generations = g;
+        }
+        if let Some(s) = self.seed {
+            config.optimizer.seed = s;
+        }
+        config.optimizer.check(&design_name)?;
+        let mut config_bytes = Vec::new();
+        for text in [&architectures, &components, &design] {
+            config_bytes.extend(text.as_bytes());
+        }
+        config_bytes.extend(
+            format!("{}/{}/{}", config.optimizer.population, config.optimizer.generations, config.optimizer.seed)
+                .as_bytes(),
+        );
+        Ok(Inputs {
+            catalog: ArchitectureCatalog::parse(&architectures, &architectures_name)?,
+            components: ComponentCatalog::parse(&components, Path::new(&components_name))?,
+            config,
+            config_bytes,
+        })
+    }
+}
+
+pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
+    let inputs = args.settings.inputs()?;
+    clean_leftovers(&args.out);
+    let (name, bytes) = match &args.track {
+        Some(p) => (p.display().to_string(), std::fs::read(p).with_context(|| format!("reading {}", p.display()))?),
+        None => (crate::DEFAULT_TRACK_NAME.to_string(), crate::DEFAULT_TRACK.as_bytes().to_vec()),
+    };
+    let outcome = optimize_track(&name, &bytes, &args.region, &inputs, &args.out, false, true)?;
+    tracing::info!(
+        track = %outcome.track_id,
+        designs = outcome.designs,
+        pareto = outcome.pareto,
+        seconds = format!("{:.1}", outcome.seconds),
+        out = %args.out.display(),
+        "optimised"
+    );
+    Ok(())
+}
+
+pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
+    let inputs = args.settings.inputs()?;
+    clean_leftovers(&args.out);
+    let region = args
+        .tracks
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .filter(|n| !n.is_empty())
+        .unwrap_or_else(|| "default".into());
+    let region = region_name(&region)
+        .map_err(|e| anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", args.tracks.display()))?;
+    let t = super::batch::run(&args.tracks, &args.out, &region, &inputs, args.shard.as_deref(), args.shards)?;
+    if let Some(dir) = &args.summary {
+        if t.shards > 1 {
+            bail!("--summary with --shard/--shards: summarise after all shards (torpa summarize)");
+        }
+        let summary =
+            crate::summarize::Args { tracks: args.tracks.clone(), results: args.out.clone(), out: dir.clone() };
+        match crate::summarize::run(&summary, &inputs.catalog) {
+            // Unreadable tracks were counted as failed tracks above.
+            Err(e) if e.downcast_ref::<crate::exit::PartialFailure>().is_some() => {}
+            other => other?,
+        }
+    }
+    if !t.io_failed.is_empty() {
+        bail!(
+            "{} of {} tracks could not be read or written ({}{}); the others are done — \
+             fix the cause and run again: the rerun does what is missing",
+            t.io_failed.len(),
+            t.done + t.skipped + t.failed + t.busy,
+            t.io_failed[0],
+            if t.io_failed.len() > 1 {
+                format!("; and {} more, see the log", t.io_failed.len() - 1)
+            } else {
+                String::new()
+            }
+        );
+    }
+    if t.failed + t.busy > 0 {
+        let recorded = match (t.failed, t.busy) {
+            (_, 0) => format!("see {}", args.out.join("errors").display()),
+            (0, b) => format!("{b} left to another run writing into {} (see the log)", args.out.display()),
+            (_, b) => format!(
+                "see {}; {b} left to another run writing into the same folder (see the log)",
+                args.out.join("errors").display()
+            ),
+        };
+        return Err(crate::exit::PartialFailure {
+            failed: t.failed + t.busy,
+            total: t.done + t.skipped + t.failed + t.busy,
+            what: "tracks",
+            recorded,
+        }
+        .into());
+    }
+    Ok(())
+}
