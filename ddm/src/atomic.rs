@@ -195,10 +195,10 @@ fn place(tmp: &Path, path: &Path) -> std::io::Result<()> {
         // one): into it. Any other failure (a full disk) is the commit's.
         Err(e)
             if matches!(e.kind(), std::io::ErrorKind::AlreadyExists | std::io::ErrorKind::DirectoryNotEmpty)
-                && staged.exists() =>
+                && staged.exists()
+                && top.is_dir() =>
         {
-            std::fs::create_dir_all(dir)?;
-            std::fs::rename(&staged, path)
+            std::fs::create_dir_all(dir).and_then(|()| std::fs::rename(&staged, path))
         }
         other => other,
     };
@@ -274,12 +274,62 @@ pub fn clean_stale(tmp_dir: &Path) -> usize {
     removed
 }
 
-/// Who holds a lock: the writer's machine and process, and since when.
+/// Who holds a lock: the writer's machine and process, the process's start (the kernel's boot
+/// id and the process's start time since boot: a process id that is in use again — torpa is
+/// PID 1 in its container, a retried pod has the same host name and PID — belongs to another
+/// process), and since when.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Holder {
     pub host: String,
     pub pid: u32,
+    /// `<boot id>-<start time in clock ticks>`; `None` in a lock of an older torpa.
+    pub start: Option<String>,
     pub since: Option<std::time::SystemTime>,
+}
+
+/// The start of process `pid` on this machine: the boot id and field 22 of
+/// `/proc/<pid>/stat` (its start time since boot); `None` when it is not running or `/proc`
+/// cannot tell.
+fn process_start(pid: u32) -> Option<String> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces or ')': the fields
+    // after the last ')' are 3, 4, …; the start time is field 22.
+    let start = stat.rsplit_once(')')?.1.split_whitespace().nth(19)?;
+    let boot = std::fs::read_to_string("/proc/sys/kernel/random/boot_id").unwrap_or_default();
+    Some(format!("{}-{start}", boot.trim()))
+}
+
+impl Holder {
+    /// Whether the holder still runs. A lock that names no holder (empty or cut short, as a
+    /// full disk leaves it) holds nothing. On this machine: its process runs and is the one
+    /// that wrote the lock (same start; a lock without one, of an older torpa, counts only if
+    /// that process is a torpa); where `/proc` cannot tell, it is taken to run. On another
+    /// machine: its lock is younger than [`FOREIGN_STALE_AFTER`].
+    fn alive(&self) -> bool {
+        if self.host.is_empty() || self.pid == 0 {
+            return false;
+        }
+        if self.host != host() {
+            return !left_behind(&self.host, self.pid, self.since);
+        }
+        if !Path::new("/proc/self").exists() {
+            return true;
+        }
+        let Some(now) = process_start(self.pid) else { return false };
+        match &self.start {
+            Some(start) => *start == now,
+            None => std::fs::read_to_string(format!("/proc/{}/comm", self.pid)).is_ok_and(|c| c.trim() == "torpa"),
+        }
+    }
+
+    /// The holder a lock file's text names: `<host>~<pid>~<start>`.
+    fn parse(text: &str, since: Option<std::time::SystemTime>) -> Holder {
+        let mut parts = text.trim().splitn(3, '~');
+        let host = parts.next().unwrap_or_default().to_string();
+        let pid = parts.next().and_then(|p| p.parse().ok()).unwrap_or(0);
+        let start = parts.next().map(str::to_string).filter(|s| !s.is_empty());
+        Holder { host, pid, start, since }
+    }
 }
 
 /// A lock file, removed when dropped.
@@ -294,14 +344,15 @@ impl Drop for Lock {
     }
 }
 
-/// Take the lock file `path` (created exclusively, holding `<host>~<pid>`), or say who holds
-/// it. A lock its holder left behind — this machine's whose process is gone, another
-/// machine's older than [`FOREIGN_STALE_AFTER`] — is taken over.
+/// Take the lock file `path` (created exclusively, holding `<host>~<pid>~<start>`), or say who
+/// holds it. A lock its holder left behind ([`Holder::alive`] says no: this machine's whose
+/// process is gone or is another process now, another machine's older than
+/// [`FOREIGN_STALE_AFTER`], an empty or cut one) is taken over.
 pub fn lock(path: &Path) -> std::io::Result<Result<Lock, Holder>> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    let me = format!("{}~{}", host(), std::process::id());
+    let me = format!("{}~{}~{}", host(), std::process::id(), process_start(std::process::id()).unwrap_or_default());
     for _ in 0..3 {
         match std::fs::OpenOptions::new().write(true).create_new(true).open(path) {
             Ok(mut f) => {
@@ -310,13 +361,8 @@ pub fn lock(path: &Path) -> std::io::Result<Result<Lock, Holder>> {
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                 let text = std::fs::read_to_string(path).unwrap_or_default();
-                let (h, pid) = text.split_once('~').unwrap_or(("", ""));
-                let holder = Holder {
-                    host: h.to_string(),
-                    pid: pid.trim().parse().unwrap_or(0),
-                    since: std::fs::metadata(path).and_then(|m| m.modified()).ok(),
-                };
-                if !left_behind(&holder.host, holder.pid, holder.since) {
+                let holder = Holder::parse(&text, std::fs::metadata(path).and_then(|m| m.modified()).ok());
+                if holder.alive() {
                     return Ok(Err(holder));
                 }
                 let _ = std::fs::remove_file(path);
@@ -330,6 +376,46 @@ pub fn lock(path: &Path) -> std::io::Result<Result<Lock, Holder>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A lock names its holder beyond host and PID (issue 22, item 3): a PID in use again by
+    /// another process (init, a retried pod's torpa) does not hold it, nor does an empty or cut
+    /// lock; the process that wrote it does.
+    #[test]
+    fn a_lock_is_held_by_the_process_that_wrote_it_not_by_its_pid() {
+        let dir = std::env::temp_dir().join(format!("torpa-lock-start-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.lock");
+        let me = host();
+        let mut child = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+        let (pid, start) = (child.id(), process_start(child.id()).unwrap());
+        for (text, held) in [
+            (format!("{me}~{pid}~{start}"), true),
+            // The same PID, another process: it started at another time.
+            (format!("{me}~{pid}~{}-1", start.split('-').next().unwrap()), false),
+            // An older torpa's lock on a PID that is no torpa (the repro: init, PID 1).
+            (format!("{me}~1"), false),
+            (format!("{me}~{pid}"), false),
+            // Empty or cut short (a full disk): no holder.
+            (String::new(), false),
+            (format!("{me}~"), false),
+            (me.to_string(), false),
+        ] {
+            std::fs::write(&path, &text).unwrap();
+            let taken = lock(&path).unwrap();
+            assert_eq!(taken.is_err(), held, "lock {text:?}");
+            drop(taken);
+            let _ = std::fs::remove_file(&path);
+        }
+        // A lock this process takes names its start, and holds against the next taker.
+        let mine = lock(&path).unwrap().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, format!("{me}~{}~{}", std::process::id(), process_start(std::process::id()).unwrap()));
+        assert!(lock(&path).unwrap().is_err());
+        drop(mine);
+        child.kill().unwrap();
+        child.wait().unwrap();
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 
     #[test]
     fn a_dead_writers_leftover_is_removed_a_live_ones_kept() {

@@ -419,6 +419,66 @@ fn temporary_files_stay_out_of_the_tables_and_a_killed_runs_are_removed() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A process's start as a lock names it: `<boot id>-<start time>` (`pid` a number or "self").
+fn process_start(pid: &str) -> String {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let start = stat.rsplit_once(')').unwrap().1.split_whitespace().nth(19).unwrap().to_string();
+    let boot = std::fs::read_to_string("/proc/sys/kernel/random/boot_id").unwrap();
+    format!("{}-{start}", boot.trim())
+}
+
+/// A lock survives PID reuse (issue 22, item 3): a lock naming PID 1 — which in a container
+/// torpa is, and a retried pod with the same host name reuses — but another process's start
+/// is stale; so is an empty or cut lock (a full disk), which blocked its track for 24 h.
+#[test]
+fn a_lock_whose_pid_is_in_use_again_or_that_is_empty_is_stale() {
+    if !std::path::Path::new("/proc/self/stat").exists() {
+        println!("skipped: no /proc to tell processes apart");
+        return;
+    }
+    let dir = out_dir("lock-reuse");
+    let out = dir.join("out");
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
+    let lock = out.join(".torpa-locks/region=default~track=ulm-oberstdorf.lock");
+    let optimize = |unshare: bool| {
+        let bin = env!("CARGO_BIN_EXE_torpa");
+        let args = ["optimize", "--out", out.to_str().unwrap(), "--population", "8", "--generations", "0"];
+        let mut c = if unshare {
+            let mut c = std::process::Command::new("unshare");
+            c.args(["--pid", "--fork", "--mount-proc", bin]).args(args);
+            c
+        } else {
+            let mut c = std::process::Command::new(bin);
+            c.args(args);
+            c
+        };
+        c.current_dir(root()).output().unwrap()
+    };
+    // The issue's repro: an older lock naming PID 1 (init here, no torpa); an empty lock; one
+    // cut after the host.
+    for text in [format!("{host}~1"), String::new(), format!("{host}~")] {
+        std::fs::create_dir_all(lock.parent().unwrap()).unwrap();
+        std::fs::write(&lock, &text).unwrap();
+        let o = optimize(false);
+        assert!(o.status.success(), "lock {text:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(!lock.exists(), "released");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+    // In its own PID namespace torpa is PID 1, as in a container; the lock a killed pod's
+    // torpa (PID 1 too, started earlier) left is taken over.
+    std::fs::create_dir_all(lock.parent().unwrap()).unwrap();
+    std::fs::write(&lock, format!("{host}~1~{}", process_start("self"))).unwrap();
+    let probe = std::process::Command::new("unshare").args(["--pid", "--fork", "--mount-proc", "true"]).output();
+    if probe.is_ok_and(|o| o.status.success()) {
+        let o = optimize(true);
+        assert!(o.status.success(), "as PID 1: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(!lock.exists(), "released");
+    } else {
+        println!("skipped the PID-namespace case: unshare --pid needs root (CAP_SYS_ADMIN)");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// Regions name the results' folders too (issue 20, item 6): `x/../../esc` wrote outside
 /// `--out`, and `a/b`, `..` or an empty region made invalid hive paths. Each is refused before
 /// any work, naming it; so is a tracks folder whose name is no region.
@@ -519,8 +579,9 @@ fn a_track_another_run_is_writing_is_left_alone_and_a_dead_runs_lock_taken_over(
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
     let lock = out.join(".torpa-locks/region=tracks~track=ulm-senden.lock");
     std::fs::create_dir_all(lock.parent().unwrap()).unwrap();
-    // Held by a live process: this test.
-    std::fs::write(&lock, format!("{host}~{}", std::process::id())).unwrap();
+    // Held by a live process: this test (a lock names its holder's start: boot id and the
+    // process's start time, field 22 of /proc/<pid>/stat).
+    std::fs::write(&lock, format!("{host}~{}~{}", std::process::id(), process_start("self"))).unwrap();
     let batch = || {
         let mut args = vec!["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()];
         args.extend(SMALL);
