@@ -49,7 +49,7 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
         serde_json::json!({
             "name": name, "path": results.join(name), "hive": true,
             "bool": ["feasible", "converged", "zero_emission", "needs_wire", "plug_in"],
-            "int": ["iterations", "generation"],
+            "int": ["iterations", "generation", "fleet"],
             "category": ["architecture", "failure", "energy_carrier"],
         })
     };
@@ -74,6 +74,8 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
             "bool": ["clipped"], "int": ["stations_n", "unroutable_pairs"], "category": ["source", "timetable"],
             "list": ["stations", "route_ids", "source_checksums"]}));
         tables.push(serde_json::json!({"name": "stations", "path": out.join("stations.parquet"), "hive": false}));
+        tables.push(serde_json::json!({"name": "services", "path": out.join("services.parquet"), "hive": false,
+            "int": ["trips_per_day", "vehicles_needed"], "category": ["source", "layover_source", "vehicles_source"]}));
         // The README's snippets, run from a folder laid out as they expect (out/results,
         // out/tracks/heidelberg), over the lauf tracks optimised briefly.
         let analyst = dir.join("analyst");

@@ -236,11 +236,40 @@ fn lauf_merges_the_s2_timetable_and_the_osm_lines() {
     let skipped = report["skipped"].as_array().unwrap();
     assert!(skipped.iter().any(|s| s.as_str().unwrap().contains("same stations as")));
 
+    // The line's service (issue 21, part 1), against counts made by hand from the feed's
+    // files: the S2's one trip a day (trips.txt: one trip of route 162465_109, direction 0),
+    // leaving Lauf West at 11:24:00 (stop_times.txt); service 9782 runs Mo–Fr from 2025-06-14
+    // to 2025-12-13 less 32 removed days (calendar_dates.txt, exception_type 2): 98 days,
+    // the first 2025-06-16, the last 2025-12-12, 180 days apart: 98 × 365 / 180 trips a year.
+    let services = read_parquet(&out.join("services.parquet"));
+    assert_eq!(services.height(), built.len());
+    let ids = services.column("track").unwrap().str().unwrap().clone();
+    let row = (0..services.height()).find(|&i| ids.get(i) == s2["track"].as_str()).expect("the S2's row");
+    let num = |c: &str| services.column(c).unwrap().cast(&DataType::Float64).unwrap().f64().unwrap().get(row);
+    let text = |c: &str| {
+        services.column(c).unwrap().cast(&DataType::String).unwrap().str().unwrap().get(row).map(str::to_string)
+    };
+    assert_eq!(text("source").as_deref(), Some("gtfs"));
+    assert_eq!(text("service_day").as_deref(), Some("2025-06-16"));
+    assert_eq!((num("trips_per_day"), num("trips_per_day_reverse")), (Some(1.0), Some(0.0)));
+    assert_eq!((num("first_departure_s"), num("last_departure_s")), (Some(41_040.0), Some(41_040.0)));
+    assert!((num("trips_per_year").unwrap() - 98.0 * 365.0 / 180.0).abs() < 1e-9);
+    let length_km = s2["length_m"].as_f64().unwrap() / 1e3;
+    assert!((num("annual_train_km").unwrap() - 98.0 * 365.0 / 180.0 * length_km).abs() < 1e-6);
+    assert_eq!(num("vehicles_needed"), Some(1.0));
+    // No trip back in this cut feed: no layover is known, the default stands and says so.
+    assert_eq!((num("layover_origin_s"), text("layover_source").as_deref()), (None, Some("default")));
+    // The OSM lines have no interval tag: the design settings' defaults, said so.
+    for i in (0..services.height()).filter(|&i| i != row) {
+        let src = services.column("source").unwrap().cast(&DataType::String).unwrap();
+        assert_eq!(src.str().unwrap().get(i), Some("default"));
+    }
+
     // Same inputs → byte-identical outputs, wherever the output and cache are.
     let again = out_dir("tracks-lauf-again");
     let o = tracks(&root().join("config/regions/lauf.toml"), &data, &again);
     assert!(o.status.success());
-    for f in ["report.json", "index.parquet", "stations.parquet", "paths.geojson", "report.md"] {
+    for f in ["report.json", "index.parquet", "services.parquet", "stations.parquet", "paths.geojson", "report.md"] {
         assert!(std::fs::read(out.join(f)).unwrap() == std::fs::read(again.join(f)).unwrap(), "{f} differs");
     }
     for x in xml_files(&out) {

@@ -42,6 +42,20 @@ pub struct StopPattern {
     pub dwell_s: Vec<f64>,
     /// Median departure-to-arrival time of each consecutive pair, s.
     pub running_s: Vec<f64>,
+    /// Each trip of the pattern, in trip-id order: when it leaves, on which days, in which block.
+    pub trip_list: Vec<PatternTrip>,
+}
+
+/// One trip of a pattern, as the line's service counts it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatternTrip {
+    /// Departure from the pattern's first station (its arrival where it has no departure),
+    /// seconds after midnight of its service day (may exceed a day).
+    pub start_s: u32,
+    /// Index into [`GtfsRail::service_days`].
+    pub service: usize,
+    /// `block_id`: the trips one vehicle runs in turn, where the feed says.
+    pub block: Option<String>,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -49,8 +63,46 @@ pub struct GtfsRail {
     pub routes: Vec<RailRoute>,
     pub stops: BTreeMap<String, GtfsStop>,
     pub patterns: Vec<StopPattern>,
+    /// The days each service of a rail trip runs (YYYYMMDD), from `calendar.txt` and
+    /// `calendar_dates.txt`; indexed by [`PatternTrip::service`].
+    pub service_days: Vec<std::collections::BTreeSet<u32>>,
     pub warnings: Vec<String>,
 }
+
+/// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's days_from_civil).
+pub fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (i64::from(m) + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+/// The date of a day number (the inverse of [`days_from_civil`]) as YYYYMMDD.
+pub fn civil_from_days(z: i64) -> u32 {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    (y * 10_000 + m * 100 + d) as u32
+}
+
+/// YYYYMMDD as a day number; `None` for a date that is none.
+pub fn day_number(date: u32) -> Option<i64> {
+    let (y, m, d) = (i64::from(date / 10_000), date / 100 % 100, date % 100);
+    ((1..=12).contains(&m) && (1..=31).contains(&d)).then(|| days_from_civil(y, m, d))
+}
+
+/// The most days a service's `calendar.txt` range is expanded to (estimate: a timetable year
+/// and its margins; a range to 2099 would otherwise be expanded day by day).
+const MAX_CALENDAR_DAYS: i64 = 800;
 
 pub fn is_rail_route_type(t: u32) -> bool {
     t == 2 || (100..=117).contains(&t)
@@ -174,8 +226,10 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
     // Rail trips, each known by its position: stop_times rows then cost 16 bytes each, not a
     // trip id and a stop id as strings (a country's feed has tens of millions of rows).
     let mut trip_ix: HashMap<String, u32> = HashMap::new();
-    // The route of each trip.
+    // The route of each trip, its service (an index) and block.
     let mut trips: Vec<usize> = Vec::new();
+    let mut trip_service: Vec<(usize, Option<String>)> = Vec::new();
+    let mut service_ix: HashMap<String, usize> = HashMap::new();
     feed.table("trips.txt", |h, r| {
         if let (Some(trip), Some(route)) = (field(h, r, "trip_id"), field(h, r, "route_id"))
             && let Some(&route) = rail_routes.get(route)
@@ -183,8 +237,49 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
         {
             trip_ix.insert(trip.to_string(), trips.len() as u32);
             trips.push(route);
+            let service = field(h, r, "service_id").unwrap_or_default();
+            let n = service_ix.len();
+            let service = *service_ix.entry(service.to_string()).or_insert(n);
+            trip_service.push((service, field(h, r, "block_id").map(str::to_string)));
         }
     })?;
+    // The days of the rail trips' services.
+    let mut days = vec![std::collections::BTreeSet::<u32>::new(); service_ix.len()];
+    if feed.has("calendar.txt") {
+        const WEEKDAYS: [&str; 7] = ["monday", "tuesday", "wednesday", "thursday", "friday", "saturday", "sunday"];
+        feed.table("calendar.txt", |h, r| {
+            let Some(&k) = field(h, r, "service_id").and_then(|s| service_ix.get(s)) else { return };
+            let date = |c: &str| field(h, r, c).and_then(|d| d.parse::<u32>().ok()).and_then(day_number);
+            let (Some(from), Some(to)) = (date("start_date"), date("end_date")) else { return };
+            let on: Vec<bool> = WEEKDAYS.iter().map(|w| field(h, r, w) == Some("1")).collect();
+            for day in from..=to.min(from + MAX_CALENDAR_DAYS) {
+                // 1970-01-01 was a Thursday (index 3 from Monday).
+                if on[(day + 3).rem_euclid(7) as usize] {
+                    days[k].insert(civil_from_days(day));
+                }
+            }
+        })?;
+    }
+    if feed.has("calendar_dates.txt") {
+        feed.table("calendar_dates.txt", |h, r| {
+            let Some(&k) = field(h, r, "service_id").and_then(|s| service_ix.get(s)) else { return };
+            let Some(date) =
+                field(h, r, "date").and_then(|d| d.parse::<u32>().ok()).filter(|d| day_number(*d).is_some())
+            else {
+                return;
+            };
+            match field(h, r, "exception_type") {
+                Some("1") => {
+                    days[k].insert(date);
+                }
+                Some("2") => {
+                    days[k].remove(&date);
+                }
+                _ => {}
+            }
+        })?;
+    }
+    out.service_days = days;
 
     let mut unnamed = 0;
     feed.table("stops.txt", |h, r| {
@@ -261,7 +356,7 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
     }
 
     // Group trips by (route, station sequence), in trip-id order.
-    type Samples = (usize, Vec<Vec<u32>>, Vec<Vec<u32>>);
+    type Samples = (usize, Vec<Vec<u32>>, Vec<Vec<u32>>, Vec<PatternTrip>);
     let mut groups: BTreeMap<(String, Vec<String>), Samples> = BTreeMap::new();
     let mut order: Vec<(&String, usize)> =
         trip_ix.iter().map(|(id, &t)| (id, t as usize)).filter(|&(_, t)| !calls[t].is_empty()).collect();
@@ -274,8 +369,14 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
         let names: Vec<String> = c.iter().map(|x| stations[x.station as usize].clone()).collect();
         let route = out.routes[trips[t]].id.clone();
         let n = names.len();
-        let g = groups.entry((route, names)).or_insert_with(|| (0, vec![vec![]; n], vec![vec![]; n.saturating_sub(1)]));
+        let g = groups
+            .entry((route, names))
+            .or_insert_with(|| (0, vec![vec![]; n], vec![vec![]; n.saturating_sub(1)], Vec::new()));
         g.0 += 1;
+        if let Some(start) = c.iter().find_map(|x| time(x.dep).or(time(x.arr))).filter(|_| n > 0) {
+            let (service, block) = trip_service[t].clone();
+            g.3.push(PatternTrip { start_s: start, service, block });
+        }
         for i in 0..n {
             let (arr, dep) = (time(c[i].arr), time(c[i].dep));
             if let (Some(a), Some(d)) = (arr, dep)
@@ -291,7 +392,7 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
             }
         }
     }
-    for ((route_id, stations), (trips, dwell, running)) in groups {
+    for ((route_id, stations), (trips, dwell, running, trip_list)) in groups {
         if stations.len() < 2 {
             continue;
         }
@@ -301,6 +402,7 @@ pub fn read_rail(path: &Path) -> anyhow::Result<GtfsRail> {
             trips,
             dwell_s: dwell.into_iter().map(median).collect(),
             running_s: running.into_iter().map(median).collect(),
+            trip_list,
         });
     }
     Ok(out)

@@ -12,8 +12,10 @@
 //!   extract → [`plan::LinePlan`].
 //! - `dem`: elevation profiles from SRTM, GeoTIFF and COG through GDAL → [`dem::Profile`].
 //! - `section`: a routed path and its profile into subsections.
+//! - `service`: a line's service (trips, layovers, vehicles, train-km) from GTFS, OSM tags or
+//!   the defaults → [`service::LineService`].
 //! - `tracks`: the stages wired into `torpa tracks` → XML tracks and [`tracks::RegionReport`].
-//! - `report`: index.parquet, stations.parquet, paths.geojson, report.json / report.md.
+//! - `report`: index.parquet, services.parquet, stations.parquet, paths.geojson, report.json / report.md.
 
 pub mod dem;
 pub mod fetch;
@@ -27,6 +29,7 @@ pub mod plan;
 pub mod region;
 pub mod report;
 pub mod section;
+pub mod service;
 pub mod stations;
 pub mod tracks;
 

@@ -96,6 +96,9 @@ pub struct TrainRoute {
     pub stops: Vec<i64>,
     /// Way members, in relation order.
     pub ways: Vec<i64>,
+    /// `interval` (the headway, "30" or "00:30") and `opening_hours`, as tagged.
+    pub interval: Option<String>,
+    pub opening_hours: Option<String>,
 }
 
 /// What the OSM stage hands to routing.
@@ -322,6 +325,8 @@ impl Keep<'_> {
             id,
             name: tags.get("name").cloned(),
             reference: tags.get("ref").cloned(),
+            interval: tags.get("interval").cloned(),
+            opening_hours: tags.get("opening_hours").cloned(),
             ..Default::default()
         };
         for (is_node, is_way, member, role) in members {

@@ -179,8 +179,46 @@ fn markdown(report: &RegionReport) -> String {
     md
 }
 
+/// `services.parquet`: one row per track, its service and where each value comes from
+/// (`etl::service`); null where nothing was computed.
+fn services_table(report: &RegionReport) -> anyhow::Result<DataFrame> {
+    use super::service::{LineService, SOURCES};
+    let s: Vec<&LineService> = report.tracks.iter().filter_map(|t| t.service.as_ref()).collect();
+    let f =
+        |name: &str, g: fn(&LineService) -> f64| Column::new(name.into(), s.iter().map(|x| g(x)).collect::<Vec<_>>());
+    let o = |name: &str, g: fn(&LineService) -> Option<f64>| {
+        Column::new(name.into(), s.iter().map(|x| g(x)).collect::<Vec<Option<f64>>>())
+    };
+    let cols = vec![
+        Column::new("track".into(), s.iter().map(|x| x.track.as_str()).collect::<Vec<_>>()),
+        enum_column("source", s.iter().map(|x| x.source).collect(), &SOURCES)?,
+        Column::new("service_day".into(), s.iter().map(|x| x.service_day.as_deref()).collect::<Vec<_>>()),
+        Column::new("trips_per_day".into(), s.iter().map(|x| x.trips_per_day).collect::<Vec<u32>>()),
+        Column::new(
+            "trips_per_day_reverse".into(),
+            s.iter().map(|x| x.trips_per_day_reverse).collect::<Vec<Option<u32>>>(),
+        ),
+        o("first_departure_s", |x| x.first_departure_s),
+        o("last_departure_s", |x| x.last_departure_s),
+        o("peak_headway_s", |x| x.peak_headway_s),
+        o("layover_origin_s", |x| x.layover_origin_s),
+        o("layover_destination_s", |x| x.layover_destination_s),
+        enum_column("layover_source", s.iter().map(|x| x.layover_source).collect(), &SOURCES)?,
+        f("trips_per_year", |x| x.trips_per_year),
+        f("annual_train_km", |x| x.annual_train_km),
+        Column::new("vehicles_needed".into(), s.iter().map(|x| x.vehicles_needed).collect::<Vec<u32>>()),
+        enum_column(
+            "vehicles_source",
+            s.iter().map(|x| x.vehicles_source).collect(),
+            &super::service::VEHICLE_SOURCES,
+        )?,
+    ];
+    DataFrame::new(s.len(), cols).map_err(|e| anyhow::anyhow!("services table: {e}"))
+}
+
 pub fn write_all(report: &RegionReport, paths: &[TrackPaths], out: &Path) -> anyhow::Result<()> {
     parquet(&mut index_table(report)?, &out.join("index.parquet"))?;
+    parquet(&mut services_table(report)?, &out.join("services.parquet"))?;
     parquet(&mut stations_table(report)?, &out.join("stations.parquet"))?;
     ddm::atomic::write(&out.join("paths.geojson"), serde_json::to_string(&geojson(&report.tracks, paths))?.as_bytes())?;
     ddm::atomic::write(&out.join("report.json"), serde_json::to_string_pretty(report)?.as_bytes())?;

@@ -46,6 +46,8 @@ pub struct PairReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct TrackReport {
     pub track: String,
+    /// Its service: trips, layovers, vehicles, train-km (services.parquet); set once built.
+    pub service: Option<super::service::LineService>,
     pub line: String,
     pub name: String,
     pub source: PlanSource,
@@ -225,6 +227,17 @@ pub fn build_region(
     }
 
     let rules = RouteRules::default();
+    // The service a line without a timetable is given: the design settings' defaults, as the
+    // optimisation assumes them (config/design.toml, embedded).
+    let design = crate::design::config::DesignConfig::parse(
+        crate::defaults::embedded("design.toml"),
+        "config/design.toml (embedded)",
+    )?;
+    let service_defaults = super::service::Defaults {
+        annual_km: design.service.annual_km,
+        daily_range_km: design.service.daily_range_km,
+        turnaround_s: design.service.turnaround_s,
+    };
     let graph = TrackGraph::new(&net, &rules);
     let matcher = Matcher::new(&net, &graph, db);
     let (plans, skipped) = plan_region(region, &net, &feeds, &matcher);
@@ -285,6 +298,20 @@ pub fn build_region(
         match result {
             Ok((track, mut tr, legs)) => {
                 report.warnings.extend(track_warnings(&track, tr.speed_from_osm_share, tr.default_speed_kmh));
+                let route = match plan.source {
+                    PlanSource::Osm { relation } => net.routes.iter().find(|r| r.id == relation),
+                    PlanSource::Gtfs { .. } => None,
+                };
+                let running_s: f64 = track.sections.iter().filter_map(|s| s.track_time_s).sum();
+                tr.service = Some(super::service::line_service(
+                    plan,
+                    &track.id,
+                    tr.length_m / 1e3,
+                    running_s,
+                    &feeds,
+                    route,
+                    &service_defaults,
+                ));
                 let file = out.join(format!("{}.xml", track.id));
                 ddm::track::write_track(&track, &file).with_context(|| format!("writing {}", file.display()))?;
                 tr.file = format!("{}.xml", track.id); // relative to the output folder
@@ -624,6 +651,7 @@ fn build_plan(inp: &Inputs, plan: &LinePlan) -> anyhow::Result<Built> {
     let length = t.length.max(1.0);
     let report = TrackReport {
         track: plan.id.clone(),
+        service: None,
         line: plan.line.clone(),
         name: plan.name.clone(),
         source: plan.source.clone(),

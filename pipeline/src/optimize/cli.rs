@@ -126,6 +126,7 @@ impl Settings {
             components: ComponentCatalog::parse(&components, Path::new(&components_name))?,
             config,
             config_bytes,
+            services: Default::default(),
         })
     }
 }
@@ -160,6 +161,8 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .unwrap_or_else(|| "default".into());
     let region = region_name(&region)
         .map_err(|e| anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", args.tracks.display()))?;
+    let mut inputs = inputs;
+    inputs.services = read_services(&args.tracks, &inputs.config)?;
     let t = super::batch::run(&args.tracks, &args.out, &region, &inputs, args.shard.as_deref(), args.shards)?;
     if let Some(dir) = &args.summary {
         if t.shards > 1 {
@@ -205,4 +208,65 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
         .into());
     }
     Ok(())
+}
+
+/// Each line's own service from `services.parquet` beside the tracks (`torpa tracks` writes
+/// it): a train's year is the line's train-km over its fleet, its day both directions' trips
+/// over the fleet, its turnaround the shorter layover. Lines whose trips have no source but
+/// the defaults keep the design settings' `[service]`; without the file, every line does.
+fn read_services(
+    tracks: &Path,
+    config: &DesignConfig,
+) -> anyhow::Result<std::collections::BTreeMap<String, super::track::LineService>> {
+    use polars::prelude::DataType;
+    let path = tracks.join("services.parquet");
+    let mut out = std::collections::BTreeMap::new();
+    if !path.exists() {
+        return Ok(out);
+    }
+    let df = crate::output::parquet::read_checked(&path)?;
+    let ctx = || format!("{}", path.display());
+    let col = |name: &str, t: &DataType| df.column(name).and_then(|c| c.cast(t)).with_context(ctx);
+    let (track, source) = (col("track", &DataType::String)?, col("source", &DataType::String)?);
+    let (trips, back) = (col("trips_per_day", &DataType::Float64)?, col("trips_per_day_reverse", &DataType::Float64)?);
+    let (annual, vehicles) = (col("annual_train_km", &DataType::Float64)?, col("vehicles_needed", &DataType::Float64)?);
+    let (lay_o, lay_d) =
+        (col("layover_origin_s", &DataType::Float64)?, col("layover_destination_s", &DataType::Float64)?);
+    let lengths = tracks_lengths(tracks);
+    for i in 0..df.height() {
+        let s = |c: &polars::prelude::Column| c.str().ok().and_then(|c| c.get(i)).map(str::to_string);
+        let f = |c: &polars::prelude::Column| c.f64().ok().and_then(|c| c.get(i));
+        let (Some(id), Some(src)) = (s(&track), s(&source)) else { continue };
+        if src == "default" {
+            continue;
+        }
+        let Some(length_km) = lengths.get(&id).copied() else { continue };
+        let n = f(&vehicles).unwrap_or(1.0).max(1.0);
+        let annual_train_km = f(&annual).unwrap_or(config.service.annual_km);
+        let day_trips = f(&trips).unwrap_or(0.0) + f(&back).unwrap_or(0.0);
+        let turnaround_s =
+            [f(&lay_o), f(&lay_d)].into_iter().flatten().reduce(f64::min).unwrap_or(config.service.turnaround_s);
+        let per_train = crate::design::config::Service {
+            annual_km: annual_train_km / n,
+            // At least one run of the track a day.
+            daily_range_km: (day_trips * length_km / n).max(length_km),
+            turnaround_s,
+        };
+        out.insert(id, super::track::LineService { per_train, annual_train_km, vehicles: n as u32 });
+    }
+    Ok(out)
+}
+
+/// Each track's length, km, from the tracks' `index.parquet` (empty without one).
+fn tracks_lengths(tracks: &Path) -> std::collections::BTreeMap<String, f64> {
+    let mut out = std::collections::BTreeMap::new();
+    let Ok(df) = crate::output::parquet::read_checked(&tracks.join("index.parquet")) else { return out };
+    let (Ok(t), Ok(l)) = (df.column("track"), df.column("length_m")) else { return out };
+    let (Ok(t), Ok(l)) = (t.str(), l.f64()) else { return out };
+    for i in 0..df.height() {
+        if let (Some(id), Some(m)) = (t.get(i), l.get(i)) {
+            out.insert(id.to_string(), m / 1e3);
+        }
+    }
+    out
 }

@@ -32,7 +32,19 @@ pub fn finite(v: f64) -> Option<f64> {
 /// The table of designs: what each is (architecture, its attributes, sizes), how it fares
 /// (objectives, feasibility, constraint values) and what it gives (every extra). Objectives
 /// and metrics of a design whose run did not complete are null, never a penalty or 0.
-pub fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRow]) -> anyhow::Result<DataFrame> {
+/// The line the designs serve: its train-km a year and the trains that run them.
+#[derive(Debug, Clone, Copy)]
+pub struct Line {
+    pub annual_train_km: f64,
+    pub fleet: u32,
+}
+
+pub fn design_frame(
+    space: &DesignSpace,
+    objectives: &[String],
+    rows: &[DesignRow],
+    line: Line,
+) -> anyhow::Result<DataFrame> {
     let n = rows.len();
     let specs: Vec<_> = rows.iter().map(|r| &space.catalog.architectures[r.design.architecture]).collect();
     let extras: Vec<Extra> = rows.iter().map(DesignRow::extra).collect();
@@ -85,5 +97,13 @@ pub fn design_frame(space: &DesignSpace, objectives: &[String], rows: &[DesignRo
             _ => cols.push(Column::new((*name).into(), values.map(finite).collect::<Vec<Option<f64>>>())),
         }
     }
+    // The line's annual cost with its fleet: the levelised cost per train-km over the
+    // train-km it runs, so that lines (and networks) compare.
+    cols.push(Column::new("fleet".into(), vec![line.fleet; n]));
+    cols.push(Column::new("annual_train_km".into(), vec![line.annual_train_km; n]));
+    cols.push(Column::new(
+        "lcc_eur_per_year".into(),
+        extras.iter().map(|e| finite(e.lcc_eur_per_km * line.annual_train_km)).collect::<Vec<Option<f64>>>(),
+    ));
     DataFrame::new(n, cols).map_err(|e| anyhow::anyhow!("designs table: {e}"))
 }

@@ -23,6 +23,25 @@ pub struct Inputs {
     pub config: DesignConfig,
     /// Bytes of the three configuration files, for the input hash.
     pub config_bytes: Vec<u8>,
+    /// Each line's own service, by track id (a batch reads `services.parquet` beside the
+    /// tracks); a track without one runs under the design settings' `[service]`.
+    pub services: std::collections::BTreeMap<String, LineService>,
+}
+
+/// A line's service as the optimisation uses it: what one of its trains runs (a year, a day)
+/// and waits at a terminus, and what the whole line runs a year.
+#[derive(Debug, Clone, Copy)]
+pub struct LineService {
+    pub per_train: crate::design::config::Service,
+    pub annual_train_km: f64,
+    pub vehicles: u32,
+}
+
+impl LineService {
+    /// The design settings' service: one train, its `annual_km` the line's.
+    pub fn default_of(config: &DesignConfig) -> LineService {
+        LineService { per_train: config.service, annual_train_km: config.service.annual_km, vehicles: 1 }
+    }
 }
 
 /// FNV-1a, 64 bit: a stable fingerprint of the inputs (not a security hash).
@@ -95,9 +114,12 @@ pub fn optimize_track(
     let track = ddm::track::read_track_str(text, name)?;
     // The table schema is part of the fingerprint: a folder written under an older schema is
     // rebuilt track by track, never left mixed with the new one.
+    let service = inputs.services.get(&track.id).copied().unwrap_or_else(|| LineService::default_of(&inputs.config));
+    let service_key = format!("{:?}", service);
     let hash = fingerprint(&[
         bytes,
         &inputs.config_bytes,
+        service_key.as_bytes(),
         env!("CARGO_PKG_VERSION").as_bytes(),
         crate::output::parquet::SCHEMA_VERSION.as_bytes(),
     ]);
@@ -117,7 +139,7 @@ pub fn optimize_track(
         track,
         catalog: inputs.catalog.clone(),
         components: inputs.components.clone(),
-        config: inputs.config.clone(),
+        config: DesignConfig { service: service.per_train, ..inputs.config.clone() },
     };
     let o = &inputs.config.optimizer;
     let total = space.catalog.architectures.len()
@@ -140,8 +162,9 @@ pub fn optimize_track(
     // runs row (the fingerprint a rerun resumes by) last: a full disk or a kill while writing
     // leaves the track as it was, and a rerun redoes it.
     let mut staged = ddm::atomic::Staged::new(&out.join(TMP_DIR));
+    let line = super::rows::Line { annual_train_km: service.annual_train_km, fleet: service.vehicles };
     let table = |staged: &mut ddm::atomic::Staged, name: &str, rows: &[DesignRow]| {
-        stage_table(staged, &partition(out, name, region, &track_id), design_frame(&space, &o.objectives, rows)?)
+        stage_table(staged, &partition(out, name, region, &track_id), design_frame(&space, &o.objectives, rows, line)?)
     };
     table(&mut staged, "designs", &designs)?;
     table(&mut staged, "pareto", &front)?;

@@ -11,7 +11,7 @@
 use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetWriter, SchemaExt};
 
 /// The version of torpa's table layouts; raised whenever a table's columns change meaning.
-pub const SCHEMA_VERSION: &str = "4";
+pub const SCHEMA_VERSION: &str = "5";
 
 /// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`].
 pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
