@@ -132,7 +132,11 @@ impl Settings {
 }
 
 pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
-    let inputs = args.settings.inputs()?;
+    let mut inputs = args.settings.inputs()?;
+    // A track of `torpa tracks` runs on its line's service (services.parquet beside it).
+    if let Some(dir) = args.track.as_ref().and_then(|p| p.parent()) {
+        inputs.services = read_services(dir, &inputs.config)?;
+    }
     clean_leftovers(&args.out);
     let (name, bytes) = match &args.track {
         Some(p) => (p.display().to_string(), std::fs::read(p).with_context(|| format!("reading {}", p.display()))?),
