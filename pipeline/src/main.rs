@@ -32,15 +32,16 @@ pub use defaults::{DEFAULT_TRACK, DEFAULT_TRACK_NAME, DEFAULT_VEHICLE, DEFAULT_V
 #[command(name = "torpa", version, about = "Toolbox for Optimal Railway Propulsion Architectures")]
 struct Cli {
     /// Warnings and errors only.
-    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    #[arg(short, long, global = true, conflicts_with = "verbose", help_heading = "Global options")]
     quiet: bool,
     /// More detail: -v debug, -vv trace. Without -q/-v the level comes from TORPA_LOG, else
     /// RUST_LOG (tracing's filter syntax, e.g. `torpa=debug`), else info.
-    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    #[arg(short, long, global = true, action = clap::ArgAction::Count, help_heading = "Global options")]
     verbose: u8,
-    /// Log format on standard error: `text` (colours only on a terminal, and never with
-    /// NO_COLOR) or `json` (one object a line, for log collectors in a cluster).
-    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Text)]
+    /// Log format on standard error: `text` (colours only on a terminal, never with NO_COLOR
+    /// or TERM=dumb) or `json` (one object a line, the outcome and errors too, for log
+    /// collectors in a cluster).
+    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Text, help_heading = "Global options")]
     log_format: LogFormat,
     #[command(subcommand)]
     command: Command,
@@ -74,6 +75,8 @@ enum Command {
         /// Download cache.
         #[arg(long, default_value = "out/cache")]
         cache: PathBuf,
+        /// Output folder: the track XML files, index.parquet, services.parquet,
+        /// stations.parquet, paths.geojson, report.json and report.md.
         #[arg(long)]
         out: PathBuf,
     },
@@ -110,6 +113,7 @@ fn main() -> ExitCode {
         eprintln!("torpa: error: {e:#}");
         return ExitCode::from(exit::ERROR);
     }
+    let json = cli.log_format == LogFormat::Json;
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),
@@ -120,17 +124,20 @@ fn main() -> ExitCode {
         Command::Osm { pbf } => osm_summary(&pbf),
         Command::Tracks { region, mirror, cache, out } => run_tracks(&region, mirror, cache, &out),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.downcast_ref::<exit::PartialFailure>().is_some() => {
-            eprintln!("torpa: {e:#}");
-            ExitCode::from(exit::PARTIAL)
-        }
-        Err(e) => {
-            eprintln!("torpa: error: {e:#}");
-            ExitCode::from(exit::ERROR)
-        }
+    // The outcome, as a log line in JSON (so that a collector reads only JSON), else as text.
+    let (code, message) = match &result {
+        Ok(()) => (exit::OK, None),
+        Err(e) if e.downcast_ref::<exit::PartialFailure>().is_some() => (exit::PARTIAL, Some(format!("{e:#}"))),
+        Err(e) => (exit::ERROR, Some(format!("{e:#}"))),
+    };
+    match (&message, json) {
+        (None, true) => tracing::info!(exit_code = code, "done"),
+        (Some(m), true) => tracing::error!(exit_code = code, "{m}"),
+        (Some(m), false) if code == exit::PARTIAL => eprintln!("torpa: {m}"),
+        (Some(m), false) => eprintln!("torpa: error: {m}"),
+        (None, false) => {}
     }
+    ExitCode::from(code)
 }
 
 /// The log filter: -q/-v when given, else TORPA_LOG, else RUST_LOG, else info. A filter that
@@ -160,7 +167,8 @@ fn log_filter(quiet: bool, verbose: u8) -> anyhow::Result<tracing_subscriber::En
 fn init_logging(cli: &Cli) -> anyhow::Result<()> {
     use std::io::IsTerminal;
     let filter = log_filter(cli.quiet, cli.verbose)?;
-    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty())
+        || std::env::var_os("TERM").is_some_and(|t| t == "dumb");
     let ansi = std::io::stderr().is_terminal() && !no_color;
     let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false);
     match cli.log_format {

@@ -24,17 +24,17 @@ pub struct Args {
     #[arg(long, default_value = "min-time")]
     strategy: StrategyChoice,
     /// Strategies 2 and 3: the share of the largest tractive force the driver uses (0.05 … 1).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     traction_share: f64,
     /// paper-2 and paper-3: the braking deceleration, m/s² (0.05 … 3); default: the vehicle's
     /// service deceleration.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     brake_deceleration: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out/simulate")]
     out: PathBuf,
-    /// Time step while moving, s.
-    #[arg(long, default_value_t = 1.0)]
+    /// Time step while moving, s (0.01 … 10).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     dt: f64,
 }
 

@@ -28,6 +28,7 @@ pub struct Args {
     /// Results folder of `torpa optimize` / `torpa batch` (its `best/` table is read).
     #[arg(long)]
     pub results: PathBuf,
+    /// Output folder: summary.parquet, summary.md, summary.geojson, summary.svg and plots/.
     #[arg(long)]
     pub out: PathBuf,
 }

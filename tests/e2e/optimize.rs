@@ -604,3 +604,98 @@ fn a_track_another_run_is_writing_is_left_alone_and_a_dead_runs_lock_taken_over(
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// The operator's interface (issue 22, item 4): JSON logs are only JSON, the outcome and
+/// errors included; every flag is described, the global ones apart, with its range; a
+/// negative number is read as a value and refused by its range; an error blames the flag
+/// that set the value; a file in --config-dir torpa does not know is an error; the region is
+/// the tracks' own (report.json), and runs/ records the track file relative to --tracks.
+#[test]
+fn the_operators_interface_has_no_surprises() {
+    let dir = out_dir("operator");
+    std::fs::create_dir_all(&dir).unwrap();
+    // JSON logs: every line of standard error is a JSON object, the error among them.
+    let o = torpa(&["--log-format", "json", "optimize", "--population", "0", "--out", dir.join("x").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<serde_json::Value> =
+        stderr.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}"))).collect();
+    let last = lines.last().expect("the outcome is logged");
+    assert_eq!(last["level"], "ERROR");
+    assert_eq!(last["fields"]["exit_code"], 1);
+    // The flag is blamed, not the embedded design.toml.
+    assert!(last["fields"]["message"].as_str().unwrap().starts_with("--population = 0: expected 2 … 100000"), "{last}");
+    // Every option of every command is described; the global ones under their own heading.
+    for cmd in ["simulate", "optimize", "batch", "summarize", "tracks", "validate", "osm", "check-track"] {
+        let help = String::from_utf8_lossy(&torpa(&[cmd, "--help"]).stdout).to_string();
+        assert!(help.contains("Global options:"), "{cmd}: {help}");
+        let lines: Vec<&str> = help.lines().collect();
+        for (i, line) in lines.iter().enumerate().filter(|(_, l)| l.trim_start().starts_with('-')) {
+            // The description beside the flag, or on the next line, indented further.
+            let beside = line.trim_start().split("  ").skip(1).any(|t| !t.trim().is_empty());
+            let indent = |l: &str| l.len() - l.trim_start().len();
+            let below = lines
+                .get(i + 1)
+                .is_some_and(|n| !n.trim().is_empty() && indent(n) > indent(line) && !n.trim_start().starts_with('-'));
+            assert!(beside || below, "{cmd}: {line:?} has no description");
+        }
+    }
+    let help = String::from_utf8_lossy(&torpa(&["simulate", "--help"]).stdout).to_string();
+    assert!(help.contains("(0.01 … 10)"), "the step's range in the help: {help}");
+    // A negative number is a value, refused by its range, naming it.
+    let o = torpa(&["simulate", "--dt", "-1", "--out", dir.join("sim").to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr.contains("dt_s = -1: expected 0.01 s ≤ dt_s ≤ 10 s") && !stderr.contains("unexpected argument"),
+        "{stderr}"
+    );
+    // A misspelt file in --config-dir.
+    let config = dir.join("config");
+    std::fs::create_dir_all(&config).unwrap();
+    std::fs::write(config.join("desing.toml"), "").unwrap();
+    let o = torpa(&["optimize", "--config-dir", config.to_str().unwrap(), "--out", dir.join("x").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("desing.toml is not a file torpa reads"));
+    // The region is the tracks' own, and runs/ names the file as found in --tracks.
+    let tracks = dir.join("some-folder");
+    std::fs::create_dir_all(&tracks).unwrap();
+    small_tracks(&tracks);
+    std::fs::write(tracks.join("report.json"), r#"{"region": "allgaeu"}"#).unwrap();
+    let out = dir.join("out");
+    let mut args = vec!["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(SMALL);
+    let o = torpa(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let runs = read(&part(&out, "runs", "allgaeu", "ulm-senden"));
+    assert_eq!(strings(&runs, "track_source"), ["ulm-senden.xml"]);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// On a terminal, colours — unless NO_COLOR or TERM=dumb says the terminal has none (issue
+/// 22, item 4). The terminal is a real pseudo-terminal (`script`, util-linux).
+#[test]
+fn a_dumb_terminal_gets_no_colour() {
+    let has_script = std::process::Command::new("script").arg("--version").output().is_ok_and(|o| o.status.success());
+    if !has_script {
+        println!("skipped: no `script` (util-linux) to give torpa a terminal");
+        return;
+    }
+    let dir = out_dir("dumb");
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |term: &str| {
+        let cmd =
+            format!("env TERM={term} {} simulate --out {}", env!("CARGO_BIN_EXE_torpa"), dir.join("sim").display());
+        let o = std::process::Command::new("script")
+            .args(["-qec", &cmd, dir.join("typescript").to_str().unwrap()])
+            .current_dir(root())
+            .env_remove("NO_COLOR")
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    let (xterm, dumb) = (run("xterm"), run("dumb"));
+    assert!(xterm.contains('\u{1b}'), "colour on a terminal: {xterm:?}");
+    assert!(dumb.contains("INFO") && !dumb.contains('\u{1b}'), "colour on a dumb terminal: {dumb:?}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -150,20 +150,28 @@ pub const MAX_EVALUATIONS: usize = 2_000_000;
 impl OptimizerSettings {
     /// The population, generations and their product within their ranges, after the command
     /// line's overrides: a typo of 10⁹ is refused before any work, not found out of memory.
-    pub fn check(&self, name: &str) -> anyhow::Result<()> {
+    /// Each value is blamed on what set it: `--population` / `--generations` where the
+    /// command line did (`from_flags`), else `name`'s key.
+    pub fn check(&self, name: &str, from_flags: (bool, bool)) -> anyhow::Result<()> {
+        let source =
+            |flag: bool, key: &str, cli: &str| if flag { cli.to_string() } else { format!("{name}: optimizer.{key}") };
         if !(2..=100_000).contains(&self.population) {
-            bail!("{name}: optimizer.population = {}: expected 2 … 100000 (or --population)", self.population);
+            bail!("{} = {}: expected 2 … 100000", source(from_flags.0, "population", "--population"), self.population);
         }
         if self.generations > 100_000 {
-            bail!("{name}: optimizer.generations = {}: expected 0 … 100000 (or --generations)", self.generations);
+            bail!(
+                "{} = {}: expected 0 … 100000",
+                source(from_flags.1, "generations", "--generations"),
+                self.generations
+            );
         }
         let evaluations = self.population.saturating_mul(self.generations.saturating_add(1));
         if evaluations > MAX_EVALUATIONS {
             bail!(
-                "{name}: population {} × (generations {} + 1) = {evaluations} designs a track: more than the \
+                "{} × ({} + 1) = {evaluations} designs a track: more than the \
                  {MAX_EVALUATIONS} a run may evaluate and keep (its designs table)",
-                self.population,
-                self.generations
+                source(from_flags.0, "population", "--population") + &format!(" {}", self.population),
+                source(from_flags.1, "generations", "--generations") + &format!(" {}", self.generations),
             );
         }
         Ok(())
@@ -244,7 +252,7 @@ mod tests {
     fn a_run_too_large_to_evaluate_is_refused_up_front() {
         let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let c = DesignConfig::load(&root.join("config/design.toml")).unwrap();
-        assert!(c.optimizer.check("design.toml").is_ok());
+        assert!(c.optimizer.check("design.toml", (false, false)).is_ok());
         let with = |population, generations| OptimizerSettings { population, generations, ..c.optimizer.clone() };
         for (o, says) in [
             (with(1_000_000_000, 100), "population = 1000000000"),

@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 
-use super::track::{Busy, Inputs, Outcome, optimize_track, write_error};
+use super::track::{Busy, Inputs, Outcome, Show, optimize_track, write_error};
 
 /// What a batch did: tracks optimised, skipped (unchanged inputs), failed (an error row),
 /// left to another run writing them (busy), and the failures of the machine among the failed
@@ -67,7 +67,10 @@ pub fn run(
                     let Some(p) = mine.get(i) else { break };
                     let r = (|| {
                         let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-                        optimize_track(&p.display().to_string(), &bytes, region, inputs, out, true, false)
+                        // runs/ records the file as found in --tracks, so that shards and
+                        // runs from other folders write the same tables.
+                        let source = p.strip_prefix(tracks).unwrap_or(p).display().to_string();
+                        optimize_track(&p.display().to_string(), &source, &bytes, region, inputs, out, true, Show::Log)
                     })();
                     bar.suspend(|| match &r {
                         Ok(o) if o.skipped => tracing::info!(track = %o.track_id, "unchanged inputs, skipped"),

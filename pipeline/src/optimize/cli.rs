@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
-use super::track::{Inputs, optimize_track};
+use super::track::{Inputs, Show, optimize_track};
 use crate::defaults::embedded;
 use crate::design::catalog::{ArchitectureCatalog, ComponentCatalog};
 use crate::design::config::DesignConfig;
@@ -29,10 +29,11 @@ pub struct Settings {
     #[arg(long)]
     design: Option<PathBuf>,
     /// Override the population size of config/design.toml (the whole run's: shared out
-    /// among the architectures, at least 8 each).
+    /// among the architectures, at least 8 each; 2 … 100000, with generations at most 2
+    /// million designs a track).
     #[arg(long)]
     population: Option<usize>,
-    /// Override the number of generations.
+    /// Override the number of generations (0 … 100000).
     #[arg(long)]
     generations: Option<usize>,
     /// Override the seed.
@@ -45,6 +46,7 @@ pub struct OptimizeArgs {
     /// Track XML; default: the embedded Ulm Hbf – Oberstdorf validation track.
     #[arg(long)]
     track: Option<PathBuf>,
+    /// Results folder: designs/, pareto/, best/, runs/ (hive-partitioned Parquet) and plots/.
     #[arg(long, default_value = "out/optimize")]
     out: PathBuf,
     /// Region partition of the results (letters, digits, '.', '_', '-': it names a folder).
@@ -56,9 +58,12 @@ pub struct OptimizeArgs {
 
 #[derive(clap::Args)]
 pub struct BatchArgs {
-    /// Folder of track XML files (the region is the folder's name).
+    /// Folder of track XML files (the region is its report.json's, from torpa tracks, else
+    /// the folder's name).
     #[arg(long)]
     tracks: PathBuf,
+    /// Results folder: designs/, pareto/, best/, runs/, errors/ (hive-partitioned Parquet)
+    /// and plots/; shards and reruns write into the same one.
     #[arg(long, default_value = "out/results")]
     out: PathBuf,
     /// Run only shard i of n (0 ≤ i < n). Tracks are dealt to shards by estimated cost
@@ -93,10 +98,27 @@ impl Settings {
     }
 
     fn inputs(&self) -> anyhow::Result<Inputs> {
-        if let Some(d) = &self.config_dir
-            && !d.is_dir()
-        {
-            bail!("--config-dir {}: not a folder", d.display());
+        if let Some(d) = &self.config_dir {
+            if !d.is_dir() {
+                bail!("--config-dir {}: not a folder", d.display());
+            }
+            // A file torpa does not read there is a mistake (a misspelt desing.toml would
+            // leave the embedded design settings in force unnoticed).
+            let known = ["architectures.toml", "components.toml", "design.toml"];
+            let mut names: Vec<String> = std::fs::read_dir(d)
+                .with_context(|| format!("--config-dir {}", d.display()))?
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().is_file())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| !n.starts_with('.') && !known.contains(&n.as_str()))
+                .collect();
+            names.sort();
+            if let Some(n) = names.first() {
+                bail!(
+                    "--config-dir {}: {n} is not a file torpa reads: expected architectures.toml, components.toml or design.toml",
+                    d.display()
+                );
+            }
         }
         let (architectures, architectures_name) =
             self.config_file(self.architectures.as_ref(), "architectures.toml")?;
@@ -112,7 +134,8 @@ impl Settings {
         if let Some(s) = self.seed {
             config.optimizer.seed = s;
         }
-        config.optimizer.check(&design_name)?;
+        // An error blames what set the value: the flag where one did.
+        config.optimizer.check(&design_name, (self.population.is_some(), self.generations.is_some()))?;
         let mut config_bytes = Vec::new();
         for text in [&architectures, &components, &design] {
             config_bytes.extend(text.as_bytes());
@@ -142,7 +165,7 @@ pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
         Some(p) => (p.display().to_string(), std::fs::read(p).with_context(|| format!("reading {}", p.display()))?),
         None => (crate::DEFAULT_TRACK_NAME.to_string(), crate::DEFAULT_TRACK.as_bytes().to_vec()),
     };
-    let outcome = optimize_track(&name, &bytes, &args.region, &inputs, &args.out, false, true)?;
+    let outcome = optimize_track(&name, &name, &bytes, &args.region, &inputs, &args.out, false, Show::Bar)?;
     tracing::info!(
         track = %outcome.track_id,
         designs = outcome.designs,
@@ -157,14 +180,26 @@ pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
 pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     let inputs = args.settings.inputs()?;
     clean_leftovers(&args.out);
-    let region = args
-        .tracks
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .filter(|n| !n.is_empty())
-        .unwrap_or_else(|| "default".into());
-    let region = region_name(&region)
-        .map_err(|e| anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", args.tracks.display()))?;
+    // The region the tracks were built for (their report.json), else the folder's name.
+    let reported = std::fs::read_to_string(args.tracks.join("report.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["region"].as_str().map(str::to_string));
+    let region = match reported {
+        Some(r) => region_name(&r)
+            .map_err(|e| anyhow::anyhow!("--tracks {}: report.json names the region: {e}", args.tracks.display()))?,
+        None => {
+            let folder = args
+                .tracks
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .filter(|n| !n.is_empty())
+                .unwrap_or_else(|| "default".into());
+            region_name(&folder).map_err(|e| {
+                anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", args.tracks.display())
+            })?
+        }
+    };
     let mut inputs = inputs;
     inputs.services = read_services(&args.tracks, &inputs.config)?;
     let t = super::batch::run(&args.tracks, &args.out, &region, &inputs, args.shard.as_deref(), args.shards)?;

@@ -98,17 +98,27 @@ pub struct Outcome {
     pub skipped: bool,
 }
 
-/// Optimise one track; with `resume`, a track whose input fingerprint is unchanged is
-/// skipped; with `progress`, its evaluations are shown (a bar on a terminal, else a log line
-/// every tenth of the run).
+/// How a track's run shows its progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Show {
+    /// One track (`torpa optimize`): a bar on a terminal, else a log line every tenth.
+    Bar,
+    /// A batch's track among others: a log line every 30 s of a long run, no bar.
+    Log,
+}
+
+/// Optimise one track, read from `name` (errors name it) and recorded as `source` in `runs/`;
+/// with `resume`, a track whose input fingerprint is unchanged is skipped.
+#[allow(clippy::too_many_arguments)]
 pub fn optimize_track(
     name: &str,
+    source: &str,
     bytes: &[u8],
     region: &str,
     inputs: &Inputs,
     out: &Path,
     resume: bool,
-    progress: bool,
+    show: Show,
 ) -> anyhow::Result<Outcome> {
     let text = std::str::from_utf8(bytes).with_context(|| format!("{name}: not UTF-8"))?;
     let track = ddm::track::read_track_str(text, name)?;
@@ -145,11 +155,9 @@ pub fn optimize_track(
     let total = space.catalog.architectures.len()
         * population_per_architecture(o.population, space.catalog.architectures.len())
         * (o.generations + 1);
-    let meter = progress.then(|| Progress::new(&space.track.id, total));
-    let runs = optimize_architectures(&space, &o.objectives, o.population, o.generations, o.seed, meter.as_ref());
-    if let Some(m) = meter {
-        m.finish();
-    }
+    let meter = Progress::new(&space.track.id, total, show);
+    let runs = optimize_architectures(&space, &o.objectives, o.population, o.generations, o.seed, Some(&meter));
+    meter.finish();
     let evaluations: usize = runs.iter().map(|r| r.evaluations).sum();
     let repeats: usize = runs.iter().map(|r| r.repeats).sum();
     let designs: Vec<DesignRow> = runs.iter().flat_map(|r| r.designs.iter().cloned()).collect();
@@ -187,7 +195,7 @@ pub fn optimize_track(
         1,
         vec![
             Column::new("track".into(), [track_id.as_str()]),
-            Column::new("track_source".into(), [name]),
+            Column::new("track_source".into(), [source]),
             Column::new("train".into(), [inputs.config.train.name.as_str()]),
             Column::new("input_hash".into(), [hash.as_str()]),
             Column::new("torpa_version".into(), [env!("CARGO_PKG_VERSION")]),
@@ -226,16 +234,35 @@ pub struct Progress {
     total: usize,
     done: std::sync::atomic::AtomicUsize,
     bar: indicatif::ProgressBar,
+    show: Show,
+    started: std::time::Instant,
+    /// Seconds since `started` of the last log line (a batch's).
+    logged_s: std::sync::atomic::AtomicU64,
 }
 
+/// A batch logs a long track's progress this often, s (estimate: a few lines for a track of
+/// minutes, none for the seconds most take).
+const BATCH_PROGRESS_EVERY_S: u64 = 30;
+
 impl Progress {
-    fn new(track: &str, total: usize) -> Progress {
-        let bar = indicatif::ProgressBar::new(total as u64);
+    fn new(track: &str, total: usize, show: Show) -> Progress {
+        let bar = match show {
+            Show::Bar => indicatif::ProgressBar::new(total as u64),
+            Show::Log => indicatif::ProgressBar::hidden(),
+        };
         bar.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} designs, {elapsed} (eta {eta})")
                 .expect("valid template"),
         );
-        Progress { track: track.to_string(), total, done: Default::default(), bar }
+        Progress {
+            track: track.to_string(),
+            total,
+            done: Default::default(),
+            bar,
+            show,
+            started: std::time::Instant::now(),
+            logged_s: Default::default(),
+        }
     }
 
     fn add(&self, n: usize) {
@@ -244,8 +271,20 @@ impl Progress {
         let after = before + n;
         self.bar.inc(n as u64);
         let tenth = |k: usize| k * 10 / self.total.max(1);
-        if self.bar.is_hidden() && tenth(after) > tenth(before) {
-            tracing::info!(track = %self.track, designs = after, of = self.total, "optimising");
+        match self.show {
+            Show::Bar if self.bar.is_hidden() && tenth(after) > tenth(before) => {
+                tracing::info!(track = %self.track, designs = after, of = self.total, "optimising");
+            }
+            Show::Log => {
+                let now = self.started.elapsed().as_secs();
+                let last = self.logged_s.load(Ordering::Relaxed);
+                if now >= last + BATCH_PROGRESS_EVERY_S
+                    && self.logged_s.compare_exchange(last, now, Ordering::Relaxed, Ordering::Relaxed).is_ok()
+                {
+                    tracing::info!(track = %self.track, designs = after, of = self.total, seconds = now, "optimising");
+                }
+            }
+            _ => {}
         }
     }
 
@@ -305,6 +344,21 @@ pub fn optimize_architectures(
                     individual: i.clone(),
                 }))
             });
+            // -v: each architecture's run, its evaluations and best feasible life-cycle cost.
+            let best = designs
+                .iter()
+                .filter(|r| r.individual.feasible())
+                .map(|r| r.extra().lcc_eur_per_km)
+                .filter(|v| v.is_finite())
+                .reduce(f64::min);
+            tracing::debug!(
+                track = %space.track.id,
+                architecture = %space.catalog.architectures[architecture].id,
+                evaluations = pop.evaluations,
+                repeats = pop.repeats,
+                best_lcc_eur_per_km = best.map_or("none feasible".to_string(), |v| format!("{v:.3}")),
+                "architecture optimised"
+            );
             ArchitectureRun { designs, evaluations: pop.evaluations, repeats: pop.repeats }
         })
         .collect()
