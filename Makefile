@@ -68,7 +68,7 @@ FUZZ_CASES ?= 5000
 fuzz: deps
 	@end=$$(( $$(date +%s) + $(SECS) )); seed=$$(date +%s); rounds=0; \
 	while [ $$(date +%s) -lt $$end ]; do \
-	  for suite in "-p ddm --test model" "-p torpa --bin torpa"; do \
+	  for suite in "-p ddm --test model" "-p torpa --lib"; do \
 	    TORPA_FUZZ_SEED=$$seed TORPA_FUZZ_CASES=$(FUZZ_CASES) $(CARGO) test -q $$suite fuzz >$(CURDIR)/target/fuzz.log 2>&1 \
 	      || { cat $(CURDIR)/target/fuzz.log; echo "fuzz: failed, replay with TORPA_FUZZ_SEED=$$seed TORPA_FUZZ_CASES=$(FUZZ_CASES) cargo test $$suite fuzz"; exit 1; }; \
 	  done; \
@@ -79,7 +79,7 @@ fuzz: deps
 # Sample regions run the debug build (seconds to start); real regions the release build (a
 # state's extract is hundreds of MB: the OSM stage runs ~10× faster optimised).
 tracks: $(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps)
-	$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),$(CARGO) run --release -p torpa --) \
+	$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),$(CARGO) build --release -p torpa --bins && target/release/torpa) \
 	  tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
 	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}})
 
@@ -95,7 +95,8 @@ OPTIMIZE_FLAGS ?=
 TORPA_BIN ?=
 nightly: $(if $(TORPA_BIN),,$(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps))
 	@set -u; \
-	torpa="$(or $(TORPA_BIN),$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),$(CARGO) run -q --release -p torpa --))"; \
+	$(if $(or $(TORPA_BIN),$(filter $(REGION),$(SAMPLE_REGIONS))),,$(CARGO) build -q --release -p torpa --bins || exit 1;) \
+	torpa="$(or $(TORPA_BIN),$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),target/release/torpa))"; \
 	tracks="$(NIGHTLY_OUT)/tracks/$(REGION)"; results="$(NIGHTLY_OUT)/results"; worst=0; \
 	note() { rc=$$1; if [ $$rc = 3 ]; then worst=3; elif [ $$rc != 0 ]; then echo "make nightly: $$2 failed (exit $$rc)"; exit $$rc; fi; }; \
 	$$torpa tracks --region config/regions/$(REGION).toml --cache $(NIGHTLY_OUT)/cache --out $$tracks \

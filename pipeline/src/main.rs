@@ -12,45 +12,19 @@
 //! their data, each recorded (`errors/`, `report.md`), the others done; 1 an error that stopped
 //! the run (bad invocation, unreadable inputs, a failed write); 101 a crash (a panic).
 
-mod defaults;
-mod design;
-mod etl;
-mod exit;
-mod optimize;
-mod output;
-mod simulate;
-mod summarize;
-mod validate;
-
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-pub use defaults::{DEFAULT_TRACK, DEFAULT_TRACK_NAME, DEFAULT_VEHICLE, DEFAULT_VEHICLE_NAME};
+use torpa::{defaults, etl, exit, logging, optimize, simulate, summarize, validate};
 
 #[derive(Parser)]
 #[command(name = "torpa", version, about = "Toolbox for Optimal Railway Propulsion Architectures")]
 struct Cli {
-    /// Warnings and errors only.
-    #[arg(short, long, global = true, conflicts_with = "verbose", help_heading = "Global options")]
-    quiet: bool,
-    /// More detail: -v debug, -vv trace. Without -q/-v the level comes from TORPA_LOG, else
-    /// RUST_LOG (tracing's filter syntax, e.g. `torpa=debug`), else info.
-    #[arg(short, long, global = true, action = clap::ArgAction::Count, help_heading = "Global options")]
-    verbose: u8,
-    /// Log format on standard error: `text` (colours only on a terminal, never with NO_COLOR
-    /// or TERM=dumb) or `json` (one object a line, the outcome and errors too, for log
-    /// collectors in a cluster).
-    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Text, help_heading = "Global options")]
-    log_format: LogFormat,
+    #[command(flatten)]
+    global: logging::GlobalOptions,
     #[command(subcommand)]
     command: Command,
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum LogFormat {
-    Text,
-    Json,
 }
 
 #[derive(Subcommand)]
@@ -64,22 +38,9 @@ enum Command {
     /// The region's answer per line from the tracks and the optimisation results:
     /// summary.parquet, summary.md, summary.geojson, summary.svg.
     Summarize(summarize::Args),
-    /// Build the sectioned XML tracks of a region from OSM, elevation and timetable sources.
-    Tracks {
-        /// Region config (config/regions/*.toml).
-        #[arg(long)]
-        region: PathBuf,
-        /// Read sources from this folder instead of the network (default: TORPA_MIRROR).
-        #[arg(long)]
-        mirror: Option<PathBuf>,
-        /// Download cache.
-        #[arg(long, default_value = "out/cache")]
-        cache: PathBuf,
-        /// Output folder: the track XML files, index.parquet, services.parquet,
-        /// stations.parquet, paths.geojson, report.json and report.md.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    /// Build the sectioned XML tracks of a region from OSM, elevation and timetable sources
+    /// (runs torpa-etl, installed beside torpa: the one command that loads GDAL).
+    Tracks(etl::tracks::Args),
     /// Read the rail network of an OSM extract (the OSM stage alone) and print what it holds
     /// as JSON: rail ways, stops, line relations, nodes.
     Osm {
@@ -109,11 +70,10 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    if let Err(e) = init_logging(&cli) {
+    if let Err(e) = logging::init_logging(&cli.global) {
         eprintln!("torpa: error: {e:#}");
         return ExitCode::from(exit::ERROR);
     }
-    let json = cli.log_format == LogFormat::Json;
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),
@@ -122,92 +82,28 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::run(&args),
         Command::CheckTrack { files } => check_tracks(&files),
         Command::Osm { pbf } => osm_summary(&pbf),
-        Command::Tracks { region, mirror, cache, out } => run_tracks(&region, mirror, cache, &out),
+        Command::Tracks(_) => return run_etl(&cli.global),
     };
-    // The outcome, as a log line in JSON (so that a collector reads only JSON), else as text.
-    let (code, message) = match &result {
-        Ok(()) => (exit::OK, None),
-        Err(e) if e.downcast_ref::<exit::PartialFailure>().is_some() => (exit::PARTIAL, Some(format!("{e:#}"))),
-        Err(e) => (exit::ERROR, Some(format!("{e:#}"))),
-    };
-    match (&message, json) {
-        (None, true) => tracing::info!(exit_code = code, "done"),
-        (Some(m), true) => tracing::error!(exit_code = code, "{m}"),
-        (Some(m), false) if code == exit::PARTIAL => eprintln!("torpa: {m}"),
-        (Some(m), false) => eprintln!("torpa: error: {m}"),
-        (None, false) => {}
-    }
-    ExitCode::from(code)
+    logging::finish(result, cli.global.log_format)
 }
 
-/// The log filter: -q/-v when given, else TORPA_LOG, else RUST_LOG, else info. A filter that
-/// does not parse is an error naming the variable, never a silent fallback.
-fn log_filter(quiet: bool, verbose: u8) -> anyhow::Result<tracing_subscriber::EnvFilter> {
-    use tracing_subscriber::EnvFilter;
-    let level = match (quiet, verbose) {
-        (true, _) => Some("warn"),
-        (false, 0) => None,
-        (false, 1) => Some("debug"),
-        (false, _) => Some("trace"),
+/// `torpa tracks`: the ETL binary beside this one (`torpa-etl`), with the same arguments; its
+/// exit code is this one's. The ETL alone reads rasters, so that `torpa` does not load GDAL.
+fn run_etl(global: &logging::GlobalOptions) -> ExitCode {
+    let etl = std::env::current_exe().ok().and_then(|p| p.parent().map(|d| d.join("torpa-etl")));
+    let Some(etl) = etl.filter(|p| p.exists()) else {
+        let r: anyhow::Result<()> = Err(anyhow::anyhow!(
+            "torpa tracks runs torpa-etl, which is not beside {}: install both (cargo build builds both)",
+            std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_default()
+        ));
+        return logging::finish(r, global.log_format);
     };
-    if let Some(level) = level {
-        return Ok(EnvFilter::new(level));
-    }
-    for var in ["TORPA_LOG", "RUST_LOG"] {
-        if let Some(value) = std::env::var_os(var) {
-            let value = value.to_string_lossy();
-            return EnvFilter::builder().parse(value.as_ref()).map_err(|e| {
-                anyhow::anyhow!("{var}={value:?} is not a log filter ({e}): expected e.g. info, warn or torpa=debug")
-            });
-        }
-    }
-    Ok(EnvFilter::new("info"))
-}
-
-fn init_logging(cli: &Cli) -> anyhow::Result<()> {
-    use std::io::IsTerminal;
-    let filter = log_filter(cli.quiet, cli.verbose)?;
-    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty())
-        || std::env::var_os("TERM").is_some_and(|t| t == "dumb");
-    let ansi = std::io::stderr().is_terminal() && !no_color;
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false);
-    match cli.log_format {
-        LogFormat::Text => builder.with_ansi(ansi).init(),
-        LogFormat::Json => builder.json().with_ansi(false).init(),
-    }
-    Ok(())
-}
-
-fn run_tracks(
-    region: &std::path::Path,
-    mirror: Option<PathBuf>,
-    cache: PathBuf,
-    out: &std::path::Path,
-) -> anyhow::Result<()> {
-    let r = etl::region::Region::load(region)?;
-    let mirror = mirror.or_else(|| std::env::var_os("TORPA_MIRROR").map(PathBuf::from));
-    let report = etl::tracks::build_region(&r, mirror, cache, out)?;
-    for s in &report.failed {
-        tracing::warn!("failed: {s}");
-    }
-    for s in &report.warnings {
-        tracing::warn!("{s}");
-    }
-    // Skipped plans (duplicates, lines beyond the extract) can be thousands: in report.md.
-    for s in &report.skipped {
-        tracing::debug!("skipped: {s}");
-    }
-    tracing::info!(region = %r.name, tracks = report.tracks.len(), failed = report.failed.len(), skipped = report.skipped.len(), out = %out.display(), "tracks built");
-    if !report.failed.is_empty() {
-        return Err(exit::PartialFailure {
-            failed: report.failed.len(),
-            total: report.failed.len() + report.tracks.len(),
-            what: "lines",
-            recorded: format!("see {}", out.join("report.md").display()),
-        }
-        .into());
-    }
-    Ok(())
+    // Everything after the program name, as given (global flags included); the ETL takes
+    // this process's place, so that its exit status — a signal too — and pid are torpa's.
+    use std::os::unix::process::CommandExt;
+    let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    let e = std::process::Command::new(&etl).args(&args).exec();
+    logging::finish(Err(anyhow::anyhow!("running {}: {e}", etl.display())), global.log_format)
 }
 
 fn osm_summary(pbf: &std::path::Path) -> anyhow::Result<()> {

@@ -124,11 +124,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let tmp = args.out.join(crate::output::hive::TMP_DIR);
     let written = (|| {
         let mut staged = ddm::atomic::Staged::new(&tmp);
-        output::summary::write(&summary, &args.out.join("summary.json"), &mut staged)?;
         let series = result.series.as_ref().expect("recorded");
-        output::timeseries::write_parquet(series, &args.out.join("timeseries.parquet"), &mut staged)?;
-        output::timeseries::write_csv(series, &args.out.join("timeseries.csv"), &mut staged)?;
-        output::plot::write_profile(&track, &result, &args.out.join("profile.svg"), &mut staged)?;
+        // Encoded side by side (most of a run's time is in its writers), staged in order.
+        let (parquet, csv, svg) = std::thread::scope(|scope| {
+            let parquet = scope.spawn(|| output::timeseries::parquet_bytes(series));
+            let csv = scope.spawn(|| output::timeseries::csv_bytes(series));
+            let svg = output::plot::render(&track, &result);
+            (parquet.join().expect("the Parquet encoder"), csv.join().expect("the CSV encoder"), svg)
+        });
+        output::summary::write(&summary, &args.out.join("summary.json"), &mut staged)?;
+        for (name, bytes) in
+            [("timeseries.parquet", parquet?), ("timeseries.csv", csv?), ("profile.svg", svg.into_bytes())]
+        {
+            let path = args.out.join(name);
+            staged.add(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
+        }
         staged.commit().with_context(|| format!("writing the outputs into {}", args.out.display()))
     })();
     let _ = std::fs::remove_dir(&tmp);

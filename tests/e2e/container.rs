@@ -80,10 +80,15 @@ fn every_library_the_binary_links_comes_from_the_runtime_stage() {
         .map(|l| l.split(' ').next().unwrap().to_string())
         .collect();
     provided.extend(closure(&base));
-    let ldd = stdout(Command::new("ldd").arg(env!("CARGO_BIN_EXE_torpa"))).expect("ldd runs");
+    // torpa-etl links GDAL and its dependencies; torpa none of them (it starts in
+    // milliseconds and runs torpa-etl for `torpa tracks`).
+    let ldd = stdout(Command::new("ldd").arg(env!("CARGO_BIN_EXE_torpa-etl"))).expect("ldd runs");
     let libs: Vec<&str> =
         ldd.lines().filter_map(|l| l.split("=> ").nth(1)).filter_map(|r| r.split(" (").next()).collect();
-    assert!(libs.len() > 50, "{} libraries: the binary links GDAL and its dependencies", libs.len());
+    assert!(libs.len() > 50, "{} libraries: torpa-etl links GDAL and its dependencies", libs.len());
+    let plain = stdout(Command::new("ldd").arg(env!("CARGO_BIN_EXE_torpa"))).expect("ldd runs");
+    assert!(!plain.contains("libgdal"), "torpa loads GDAL: {plain}");
+    assert!(plain.lines().count() < 12, "torpa loads {} libraries: {plain}", plain.lines().count());
     let mut missing = Vec::new();
     for lib in libs {
         match owner(lib) {

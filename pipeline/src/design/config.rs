@@ -260,9 +260,9 @@ mod tests {
             (with(100, usize::MAX), "generations = "),
             (with(10_000, 1_000), "10010000 designs"),
         ] {
-            let e = o.check("design.toml").unwrap_err().to_string();
+            let e = o.check("design.toml", (false, false)).unwrap_err().to_string();
             assert!(e.contains(says), "{e}");
         }
-        assert!(with(2_000, 999).check("x").is_ok(), "exactly the budget");
+        assert!(with(2_000, 999).check("x", (true, true)).is_ok(), "exactly the budget");
     }
 }

@@ -43,6 +43,24 @@ pub struct PairReport {
 }
 
 /// One row of `index.parquet` and of the report.
+/// `torpa tracks`'s arguments.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Region config (config/regions/*.toml).
+    #[arg(long)]
+    pub region: std::path::PathBuf,
+    /// Read sources from this folder instead of the network (default: TORPA_MIRROR).
+    #[arg(long)]
+    pub mirror: Option<std::path::PathBuf>,
+    /// Download cache.
+    #[arg(long, default_value = "out/cache")]
+    pub cache: std::path::PathBuf,
+    /// Output folder: the track XML files, index.parquet, services.parquet,
+    /// stations.parquet, paths.geojson, report.json and report.md.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct TrackReport {
     pub track: String,

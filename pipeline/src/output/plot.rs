@@ -10,9 +10,7 @@
 //! architecture in catalogue order ([`PALETTE`]).
 
 use std::fmt::Write;
-use std::path::Path;
 
-use anyhow::Context;
 use ddm::{RunResult, Track};
 
 const W: f64 = 1400.0;
@@ -261,16 +259,6 @@ fn station_mark(out: &mut String, x: f64, bottom: f64, name: &str) {
 
 pub fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
-
-pub fn write_profile(
-    track: &Track,
-    r: &RunResult,
-    path: &Path,
-    staged: &mut ddm::atomic::Staged,
-) -> anyhow::Result<()> {
-    let svg = render(track, r);
-    staged.add(path, svg.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
 /// An objective's axis title in words, with its unit.

@@ -1,8 +1,5 @@
 //! The time series as Parquet (polars) and CSV, one row per step, unit-suffixed columns.
 
-use std::path::Path;
-
-use anyhow::Context;
 use ddm::sim::Timeseries;
 use polars::prelude::*;
 
@@ -42,7 +39,7 @@ fn is_flag(name: &str) -> bool {
 /// The driving states' names, the categories of `state`.
 const STATES: [&str; 5] = ["standstill", "accelerate", "cruise", "coast", "brake"];
 
-pub fn write_parquet(s: &Timeseries, path: &Path, staged: &mut ddm::atomic::Staged) -> anyhow::Result<()> {
+pub fn parquet_bytes(s: &Timeseries) -> anyhow::Result<Vec<u8>> {
     let mut columns: Vec<Column> = Vec::new();
     for (name, values) in numeric_columns(s) {
         if is_flag(&name) {
@@ -55,33 +52,43 @@ pub fn write_parquet(s: &Timeseries, path: &Path, staged: &mut ddm::atomic::Stag
     columns.push(crate::output::parquet::enum_column("state", states, &STATES)?);
     columns.push(Column::new("section".into(), s.section.clone()));
     let mut df = anyhow::Context::context(DataFrame::new(s.len(), columns), "building the time-series table")?;
-    let bytes = crate::output::parquet::encode(&mut df, "timeseries")?;
-    staged.add(path, &bytes).with_context(|| format!("writing {}", path.display()))
+    crate::output::parquet::encode(&mut df, "timeseries")
 }
 
-/// A float as CSV text that keeps its decimal point (`0.0`, not `0`), so that readers infer
-/// a float column: Rust's shortest round-trip form, which is exact.
-fn float(v: f64) -> String {
-    if v.is_finite() && v == v.trunc() && v.abs() < 1e15 { format!("{v:.1}") } else { format!("{v:?}") }
+/// A float with its decimal point ("5.0", "0.25", "1e-7"): the shortest text that reads back
+/// as the same number (ryu), written into `buf`.
+fn float<'a>(v: f64, buf: &'a mut ryu::Buffer) -> &'a str {
+    if v.is_finite() {
+        buf.format_finite(v)
+    } else if v.is_nan() {
+        "NaN"
+    } else if v > 0.0 {
+        "inf"
+    } else {
+        "-inf"
+    }
 }
 
 /// The same columns as the Parquet file, through the `csv` crate: floats with a decimal
 /// point, flags as `true`/`false`, the state by name.
-pub fn write_csv(s: &Timeseries, path: &Path, staged: &mut ddm::atomic::Staged) -> anyhow::Result<()> {
+pub fn csv_bytes(s: &Timeseries) -> anyhow::Result<Vec<u8>> {
     let cols = numeric_columns(s);
     let mut w = csv::Writer::from_writer(Vec::with_capacity(s.len() * cols.len() * 10));
     let header: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).chain(["state", "section"]).collect();
     w.write_record(&header)?;
-    let mut row: Vec<String> = Vec::with_capacity(header.len());
+    let flags: Vec<bool> = cols.iter().map(|(n, _)| is_flag(n)).collect();
+    let (mut buf, mut int) = (ryu::Buffer::new(), itoa::Buffer::new());
     for i in 0..s.len() {
-        row.clear();
-        for (name, v) in &cols {
-            row.push(if is_flag(name) { (v[i] > 0.5).to_string() } else { float(v[i]) });
+        for ((_, v), flag) in cols.iter().zip(&flags) {
+            if *flag {
+                w.write_field(if v[i] > 0.5 { "true" } else { "false" })?;
+            } else {
+                w.write_field(float(v[i], &mut buf))?;
+            }
         }
-        row.push(s.state[i].name().to_string());
-        row.push(s.section[i].to_string());
-        w.write_record(&row)?;
+        w.write_field(s.state[i].name())?;
+        w.write_field(int.format(s.section[i]))?;
+        w.write_record(None::<&[u8]>)?;
     }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("encoding the CSV: {e}"))?;
-    staged.add(path, &bytes).with_context(|| format!("writing {}", path.display()))
+    w.into_inner().map_err(|e| anyhow::anyhow!("encoding the CSV: {e}"))
 }
