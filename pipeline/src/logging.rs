@@ -84,6 +84,21 @@ pub fn init_logging(cli: &GlobalOptions) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A command's start: its command line parsed (--help and --version print and exit 0, a bad
+/// invocation is an error, 1) and logging set up from its global options; or the exit.
+pub fn start<C: clap::Parser>(global: impl Fn(&C) -> &GlobalOptions) -> Result<C, ExitCode> {
+    let cli = C::try_parse().map_err(|e| {
+        let code = if e.use_stderr() { exit::ERROR } else { exit::OK };
+        let _ = e.print();
+        ExitCode::from(code)
+    })?;
+    init_logging(global(&cli)).map_err(|e| {
+        eprintln!("torpa: error: {e:#}");
+        ExitCode::from(exit::ERROR)
+    })?;
+    Ok(cli)
+}
+
 /// The run's exit: its outcome logged (a JSON line in JSON, so that a collector reads only
 /// JSON; else text) and its code.
 pub fn finish(result: anyhow::Result<()>, format: LogFormat) -> ExitCode {

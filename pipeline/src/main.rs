@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use torpa::{defaults, etl, exit, logging, optimize, simulate, summarize, validate};
+use torpa::{defaults, etl, logging, optimize, simulate, summarize, validate};
 
 #[derive(Parser)]
 #[command(name = "torpa", version, about = "Toolbox for Optimal Railway Propulsion Architectures")]
@@ -61,19 +61,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let cli: Cli = match logging::start(|c: &Cli| &c.global) {
         Ok(cli) => cli,
-        // --help and --version print and exit 0; a bad invocation is an error (1).
-        Err(e) => {
-            let code = if e.use_stderr() { exit::ERROR } else { exit::OK };
-            let _ = e.print();
-            return ExitCode::from(code);
-        }
+        Err(code) => return code,
     };
-    if let Err(e) = logging::init_logging(&cli.global) {
-        eprintln!("torpa: error: {e:#}");
-        return ExitCode::from(exit::ERROR);
-    }
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),

@@ -100,18 +100,23 @@ fn check_outputs(out: &Path) -> serde_json::Value {
     let pairs: usize = tracks.iter().map(|t| t["pairs"].as_array().unwrap().len()).sum();
     assert_eq!(features.len(), pairs);
     for f in features {
-        let c: Vec<(f64, f64)> = f["geometry"]["coordinates"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|p| (p[1].as_f64().unwrap(), p[0].as_f64().unwrap()))
-            .collect();
+        let c = coordinates(f);
         let len: f64 = c.windows(2).map(|w| haversine_m(w[0], w[1])).sum();
         let expect = f["properties"]["length_m"].as_f64().unwrap();
         assert!((len - expect).abs() < 0.001 * expect + 0.2, "{len} vs {expect}");
     }
     the_subsections_turn_as_the_paths_do(out, &xmls, features);
     report
+}
+
+/// A GeoJSON line's points as (lat, lon).
+fn coordinates(feature: &serde_json::Value) -> Vec<(f64, f64)> {
+    feature["geometry"]["coordinates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[1].as_f64().unwrap(), p[0].as_f64().unwrap()))
+        .collect()
 }
 
 /// The turning of a polyline of (lat, lon), rad: the heading changes between chords of
@@ -167,15 +172,7 @@ fn the_subsections_turn_as_the_paths_do(out: &Path, xmls: &[PathBuf], features: 
         let geometric: f64 = features
             .iter()
             .filter(|f| f["properties"]["track"] == track.id.as_str())
-            .map(|f| {
-                let c: Vec<(f64, f64)> = f["geometry"]["coordinates"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|p| (p[1].as_f64().unwrap(), p[0].as_f64().unwrap()))
-                    .collect();
-                turning_rad(&c, 25.0)
-            })
+            .map(|f| turning_rad(&coordinates(f), 25.0))
             .sum();
         assert!(
             (implied - geometric).abs() <= 0.10 * geometric,

@@ -24,18 +24,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let cli: Cli = match logging::start(|c: &Cli| &c.global) {
         Ok(cli) => cli,
-        Err(e) => {
-            let code = if e.use_stderr() { exit::ERROR } else { exit::OK };
-            let _ = e.print();
-            return ExitCode::from(code);
-        }
+        Err(code) => return code,
     };
-    if let Err(e) = logging::init_logging(&cli.global) {
-        eprintln!("torpa: error: {e:#}");
-        return ExitCode::from(exit::ERROR);
-    }
     let result = match cli.command {
         Command::Tracks(a) => run_tracks(&a.region, a.mirror, a.cache, &a.out),
     };
