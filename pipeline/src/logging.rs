@@ -70,7 +70,21 @@ pub fn log_filter(quiet: bool, verbose: u8) -> anyhow::Result<tracing_subscriber
     Ok(EnvFilter::new("info"))
 }
 
+/// Whether progress bars may draw: not with `--log-format json`, whose standard error holds
+/// JSON lines only (indicatif draws only on a terminal in any case).
+static BARS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+/// A progress bar of `len` steps, hidden where the log format wants no bar.
+pub fn progress_bar(len: u64) -> indicatif::ProgressBar {
+    if BARS.load(std::sync::atomic::Ordering::Relaxed) {
+        indicatif::ProgressBar::new(len)
+    } else {
+        indicatif::ProgressBar::hidden()
+    }
+}
+
 pub fn init_logging(cli: &GlobalOptions) -> anyhow::Result<()> {
+    BARS.store(cli.log_format == LogFormat::Text, std::sync::atomic::Ordering::Relaxed);
     use std::io::IsTerminal;
     let filter = log_filter(cli.quiet, cli.verbose)?;
     let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty())

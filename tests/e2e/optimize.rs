@@ -697,5 +697,22 @@ fn a_dumb_terminal_gets_no_colour() {
     let (xterm, dumb) = (run("xterm"), run("dumb"));
     assert!(xterm.contains('\u{1b}'), "colour on a terminal: {xterm:?}");
     assert!(dumb.contains("INFO") && !dumb.contains('\u{1b}'), "colour on a dumb terminal: {dumb:?}");
+    // JSON logs on a terminal: JSON lines only, no progress bar among them.
+    let cmd = format!(
+        "{} --log-format json optimize --population 8 --generations 2 --out {}",
+        env!("CARGO_BIN_EXE_torpa"),
+        dir.join("opt").display()
+    );
+    let o = std::process::Command::new("script")
+        .args(["-qec", &cmd, dir.join("typescript").to_str().unwrap()])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    let lines: Vec<&str> = text.split(['\n', '\r']).filter(|l| !l.trim().is_empty()).collect();
+    assert!(lines.len() >= 2, "{text:?}");
+    for l in lines {
+        assert!(serde_json::from_str::<serde_json::Value>(l).is_ok(), "not a JSON line on a terminal: {l:?}");
+    }
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -207,7 +207,7 @@ impl Fetcher {
             .truncate(!resumed)
             .open(&part)
             .with_context(|| format!("opening {}", part.display()))?;
-        let bar = indicatif::ProgressBar::new(announced.unwrap_or(0) + if resumed { resume_from } else { 0 });
+        let bar = crate::logging::progress_bar(announced.unwrap_or(0) + if resumed { resume_from } else { 0 });
         bar.set_style(
             indicatif::ProgressStyle::with_template("{msg} {bar:30} {bytes}/{total_bytes} ({bytes_per_sec})")
                 .expect("valid template"),

@@ -263,7 +263,7 @@ pub fn build_region(
     let vt612 = ddm::Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?;
     let inputs = Inputs { net: &net, graph: &graph, dem: &dem, rules, vt612: &vt612 };
     // A progress bar on a terminal (indicatif draws nothing when stderr is not one, as in CI).
-    let bar = indicatif::ProgressBar::new(plans.len() as u64);
+    let bar = crate::logging::progress_bar(plans.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} lines, {elapsed} (eta {eta})")
             .expect("valid template"),

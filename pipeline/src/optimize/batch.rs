@@ -45,7 +45,7 @@ pub fn run(
     let mine = shard_files(&files, &surveyed, shard, shards);
     tracing::info!(region = %region, tracks = mine.len(), shard, shards, "batch");
     let started = Instant::now();
-    let bar = indicatif::ProgressBar::new(mine.len() as u64);
+    let bar = crate::logging::progress_bar(mine.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} tracks, {elapsed} (eta {eta}) {msg}")
             .expect("valid template"),

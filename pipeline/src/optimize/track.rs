@@ -247,7 +247,7 @@ const BATCH_PROGRESS_EVERY_S: u64 = 30;
 impl Progress {
     fn new(track: &str, total: usize, show: Show) -> Progress {
         let bar = match show {
-            Show::Bar => indicatif::ProgressBar::new(total as u64),
+            Show::Bar => crate::logging::progress_bar(total as u64),
             Show::Log => indicatif::ProgressBar::hidden(),
         };
         bar.set_style(
