@@ -672,8 +672,36 @@ fn the_operators_interface_has_no_surprises() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
-/// On a terminal, colours — unless NO_COLOR or TERM=dumb says the terminal has none (issue
-/// 22, item 4). The terminal is a real pseudo-terminal (`script`, util-linux).
+/// What `cmd` writes on a pseudo-terminal (`script`, util-linux). Its standard input stays
+/// open until the command ends: `script` ends the session when its input closes, and a
+/// command slower than that (a debug build under load) would write nothing.
+fn in_terminal(cmd: &str, dir: &std::path::Path) -> String {
+    use std::io::Read;
+    let mut child = std::process::Command::new("script")
+        .args(["-qec", cmd, dir.join("typescript").to_str().unwrap()])
+        .current_dir(root())
+        .env_remove("NO_COLOR")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let input = child.stdin.take();
+    let mut text = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+    drop(input);
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    child.wait().unwrap();
+    if !err.is_empty() {
+        text.push_str(&format!("\n[script's stderr: {err}]"));
+    }
+    text
+}
+
+/// On a terminal, colours — unless NO_COLOR or TERM=dumb says the terminal has none; and JSON
+/// logs there are JSON lines only, no progress bar among them (issue 22, item 4). The
+/// terminal is a real pseudo-terminal (`script`, util-linux).
 #[test]
 fn a_dumb_terminal_gets_no_colour() {
     let has_script = std::process::Command::new("script").arg("--version").output().is_ok_and(|o| o.status.success());
@@ -683,32 +711,22 @@ fn a_dumb_terminal_gets_no_colour() {
     }
     let dir = out_dir("dumb");
     std::fs::create_dir_all(&dir).unwrap();
-    let run = |term: &str| {
-        let cmd =
-            format!("env TERM={term} {} simulate --out {}", env!("CARGO_BIN_EXE_torpa"), dir.join("sim").display());
-        let o = std::process::Command::new("script")
-            .args(["-qec", &cmd, dir.join("typescript").to_str().unwrap()])
-            .current_dir(root())
-            .env_remove("NO_COLOR")
-            .output()
-            .unwrap();
-        String::from_utf8_lossy(&o.stdout).to_string()
-    };
+    let probe = in_terminal("echo terminal-probe", &dir);
+    if !probe.contains("terminal-probe") {
+        println!("skipped: `script` gave no pseudo-terminal here (it wrote {probe:?})");
+        return;
+    }
+    let bin = env!("CARGO_BIN_EXE_torpa");
+    let sim = dir.join("sim");
+    let run = |term: &str| in_terminal(&format!("env TERM={term} {bin} simulate --out {}", sim.display()), &dir);
     let (xterm, dumb) = (run("xterm"), run("dumb"));
     assert!(xterm.contains('\u{1b}'), "colour on a terminal: {xterm:?}");
     assert!(dumb.contains("INFO") && !dumb.contains('\u{1b}'), "colour on a dumb terminal: {dumb:?}");
-    // JSON logs on a terminal: JSON lines only, no progress bar among them.
-    let cmd = format!(
-        "{} --log-format json optimize --population 8 --generations 2 --out {}",
-        env!("CARGO_BIN_EXE_torpa"),
-        dir.join("opt").display()
+    let opt = dir.join("opt");
+    let text = in_terminal(
+        &format!("{bin} --log-format json optimize --population 8 --generations 2 --out {}", opt.display()),
+        &dir,
     );
-    let o = std::process::Command::new("script")
-        .args(["-qec", &cmd, dir.join("typescript").to_str().unwrap()])
-        .current_dir(root())
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout).to_string();
     let lines: Vec<&str> = text.split(['\n', '\r']).filter(|l| !l.trim().is_empty()).collect();
     assert!(lines.len() >= 2, "{text:?}");
     for l in lines {
