@@ -718,13 +718,18 @@ fn a_dumb_terminal_gets_no_colour() {
     }
     let bin = env!("CARGO_BIN_EXE_torpa");
     let sim = dir.join("sim");
-    let run = |term: &str| in_terminal(&format!("env TERM={term} {bin} simulate --out {}", sim.display()), &dir);
+    let run = |term: &str| {
+        in_terminal(&format!("env TERM={term} TORPA_LOG=info {bin} simulate --out {}", sim.display()), &dir)
+    };
     let (xterm, dumb) = (run("xterm"), run("dumb"));
     assert!(xterm.contains('\u{1b}'), "colour on a terminal: {xterm:?}");
     assert!(dumb.contains("INFO") && !dumb.contains('\u{1b}'), "colour on a dumb terminal: {dumb:?}");
     let opt = dir.join("opt");
     let text = in_terminal(
-        &format!("{bin} --log-format json optimize --population 8 --generations 2 --out {}", opt.display()),
+        &format!(
+            "env TORPA_LOG=info {bin} --log-format json optimize --population 8 --generations 2 --out {}",
+            opt.display()
+        ),
         &dir,
     );
     let lines: Vec<&str> = text.split(['\n', '\r']).filter(|l| !l.trim().is_empty()).collect();
