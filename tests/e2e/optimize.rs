@@ -739,3 +739,26 @@ fn a_dumb_terminal_gets_no_colour() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A tracks folder whose services.parquet another torpa tracks wrote (another table schema)
+/// is refused naming the file and what to rerun: the tracks, not the batch.
+#[test]
+fn services_of_another_schema_ask_for_the_tracks_to_be_rebuilt() {
+    let dir = out_dir("services-schema");
+    let tracks = dir.join("tracks");
+    std::fs::create_dir_all(&tracks).unwrap();
+    small_tracks(&tracks);
+    // Written as before schema versions: polars' plain writer.
+    let mut df = DataFrame::new(1, vec![Column::new("track".into(), ["ulm-senden"])]).unwrap();
+    ParquetWriter::new(std::fs::File::create(tracks.join("services.parquet")).unwrap()).finish(&mut df).unwrap();
+    let out = dir.join("out");
+    let mut args = vec!["batch", "--tracks", tracks.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(SMALL);
+    let o = torpa(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("services.parquet: written by a torpa tracks of another table schema"), "{stderr}");
+    assert!(stderr.contains("rebuild the tracks (torpa tracks)") && !stderr.contains("rerun torpa batch"), "{stderr}");
+    assert!(!out.join("designs").exists(), "nothing optimised");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -263,7 +263,17 @@ fn read_services(
     if !path.exists() {
         return Ok(out);
     }
-    let df = crate::output::parquet::read_checked(&path)?;
+    // torpa tracks writes it: a file of another schema wants the tracks rebuilt, not the batch.
+    let df = match crate::output::parquet::read_checked(&path) {
+        Ok(df) => df,
+        Err(e) if format!("{e:#}").contains("schema") => bail!(
+            "{}: written by a torpa tracks of another table schema than this build's ({}): rebuild the tracks \
+             (torpa tracks) with this build",
+            path.display(),
+            crate::output::parquet::SCHEMA_VERSION
+        ),
+        Err(e) => return Err(e),
+    };
     let ctx = || format!("{}", path.display());
     let col = |name: &str, t: &DataType| df.column(name).and_then(|c| c.cast(t)).with_context(ctx);
     let (track, source) = (col("track", &DataType::String)?, col("source", &DataType::String)?);
