@@ -712,16 +712,19 @@ fn svg(rows: &[Row], paths: &BTreeMap<String, Vec<Vec<[f64; 2]>>>, catalog: &Arc
             ),
             (None, _) => "no feasible zero-emission design".to_string(),
         };
+        // A line without a ref is labelled by its name: said once, not cut and then whole.
+        let name = list_name(r);
+        let title =
+            if r.info.line.as_deref() == Some(name) { name.to_string() } else { format!("{}: {name}", label(r)) };
         let _ = write!(
             out,
-            r##"<line x1="{list_x}" y1="{0}" x2="{1}" y2="{0}" stroke="{2}" stroke-width="3"{dash}/><text x="{3}" y="{4}">{5}: {6}</text><text x="{3}" y="{7}" fill="#555" font-size="11">{8}; {9}</text>"##,
+            r##"<line x1="{list_x}" y1="{0}" x2="{1}" y2="{0}" stroke="{2}" stroke-width="3"{dash}/><text x="{3}" y="{4}">{5}</text><text x="{3}" y="{6}" fill="#555" font-size="11">{7}; {8}</text>"##,
             y - 4.0,
             list_x + 24.0,
             color(r),
             list_x + 32.0,
             y,
-            xml_escape(&label(r)),
-            xml_escape(list_name(r)),
+            xml_escape(&title),
             y + 14.0,
             xml_escape(&best),
             xml_escape(&zero),
