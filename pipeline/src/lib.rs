@@ -15,6 +15,7 @@ pub mod design;
 pub mod etl;
 pub mod exit;
 pub mod logging;
+pub mod network;
 pub mod optimize;
 pub mod output;
 pub mod simulate;

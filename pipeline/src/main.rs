@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use torpa::{defaults, etl, logging, optimize, simulate, summarize, validate};
+use torpa::{defaults, etl, logging, network, optimize, simulate, summarize, validate};
 
 #[derive(Parser)]
 #[command(name = "torpa", version, about = "Toolbox for Optimal Railway Propulsion Architectures")]
@@ -35,6 +35,9 @@ enum Command {
     Optimize(optimize::OptimizeArgs),
     /// Optimise every track of a folder (resumable, sharded), results as hive-partitioned Parquet.
     Batch(optimize::BatchArgs),
+    /// Decide a region's lines together: the fleet, shared chargers and wire islands, each
+    /// paid once (runs the lines' own optimisation where the results lack it; sharded).
+    Network(network::NetworkArgs),
     /// The region's answer per line from the tracks and the optimisation results:
     /// summary.parquet, summary.md, summary.geojson, summary.svg.
     Summarize(summarize::Args),
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(&args),
         Command::Optimize(args) => optimize::run_optimize(&args),
         Command::Batch(args) => optimize::run_batch(&args),
+        Command::Network(args) => network::run(&args),
         Command::Summarize(args) => defaults::default_catalog().and_then(|c| summarize::run(&args, &c)),
         Command::Validate(args) => validate::run(&args),
         Command::CheckTrack { files } => check_tracks(&files),

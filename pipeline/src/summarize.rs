@@ -468,7 +468,7 @@ fn markdown(rows: &[Row], missing: &[String]) -> String {
 }
 
 /// Each track's routed legs from `paths.geojson` as (lon, lat) lines; empty without it.
-fn read_paths(path: &Path) -> BTreeMap<String, Vec<Vec<[f64; 2]>>> {
+pub fn read_paths(path: &Path) -> BTreeMap<String, Vec<Vec<[f64; 2]>>> {
     let mut out: BTreeMap<String, Vec<Vec<[f64; 2]>>> = BTreeMap::new();
     let Ok(text) = std::fs::read_to_string(path) else { return out };
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { return out };

@@ -9,6 +9,7 @@ mod container;
 mod deploy;
 mod design_sanity;
 mod faults;
+mod network;
 mod nightly;
 mod optimize;
 mod readers;

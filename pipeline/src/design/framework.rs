@@ -24,7 +24,7 @@ use super::config::DesignConfig;
 use super::metrics::{Capital, Consumption, Metrics, metrics};
 
 /// Grid to bus through a stationary or depot charger. [E] rectifier and converter losses.
-const CHARGER_EFFICIENCY: f64 = 0.95;
+pub const CHARGER_EFFICIENCY: f64 = 0.95;
 
 /// The size variables, in the order they follow the architecture choice in x̄.
 pub const SIZE_VARIABLES: [&str; N_SIZES] = [
@@ -137,11 +137,25 @@ extras! {
     start_battery,
     start_supercapacitor,
     start_flywheel,
+    /// The run's own deepest stored energy, and the storages' floor (the bottom of their
+    /// windows), summed (internal: the network judges a day at its chargers from them).
+    storage_run_min_kwh,
+    storage_floor_kwh,
+    /// Bus energy into the storages per stored energy gained, in this run (internal).
+    storage_charge_efficiency,
 }
 
 /// Extras that steer the optimiser or are written under another name, not as columns.
-pub const INTERNAL_EXTRA: [&str; 5] =
-    ["architecture_index", "failure_code", "start_battery", "start_supercapacitor", "start_flywheel"];
+pub const INTERNAL_EXTRA: [&str; 8] = [
+    "architecture_index",
+    "failure_code",
+    "start_battery",
+    "start_supercapacitor",
+    "start_flywheel",
+    "storage_run_min_kwh",
+    "storage_floor_kwh",
+    "storage_charge_efficiency",
+];
 
 /// Why a design is not feasible, as a category for the tables: first why a run failed, then
 /// which constraint is violated most. `none` for a feasible design.
@@ -199,6 +213,13 @@ pub struct DesignSpace {
     pub catalog: ArchitectureCatalog,
     pub components: ComponentCatalog,
     pub config: DesignConfig,
+    /// Chargers are the network's (`torpa network`), not the train's: none is in the train's
+    /// capital or placed on the track for its run (a plug-in train starts it full, as it
+    /// does in the per-line model), and the day at the termini is judged by the network,
+    /// which knows the chargers it builds there (`g_recharge` is 0 here; `storage_min_kwh`
+    /// is the run's own deepest state). `false`: the per-line model — chargers at
+    /// [`charger_sections`] of the design's `stationary_charging_kw`, paid by each train.
+    pub network_day: bool,
 }
 
 /// What evaluating a design gave.
@@ -457,8 +478,13 @@ impl DesignSpace {
         };
         let charging_kw = d.size("stationary_charging_kw");
         // The chargers are infrastructure, but the architecture needs them: their share counts.
-        bill.capital.capital_eur +=
-            charging_kw * v("stationary_charger", "cost_eur_per_kw")? * v("stationary_charger", "chargers_per_train")?;
+        // Per line, each train pays its share of the chargers (their site and power); in a
+        // network, the network pays each once.
+        if !self.network_day && has("stationary_charging") && charging_kw > 0.0 {
+            bill.capital.capital_eur += (v("stationary_charger", "site_eur")?
+                + charging_kw * v("stationary_charger", "cost_eur_per_kw")?)
+                * v("stationary_charger", "chargers_per_train")?;
+        }
         let stationary_charging = (has("stationary_charging") && charging_kw > 0.0).then(|| ExternalFile {
             enabled: true,
             max_power_kw: charging_kw,
@@ -567,7 +593,7 @@ impl DesignSpace {
     /// gives back is accounted over the day in `g_recharge` (driving it would also charge
     /// only charger designs for 20 minutes of auxiliaries).
     fn track_for(&self, spec: &ArchitectureSpec, charging_kw: f64) -> std::borrow::Cow<'_, Track> {
-        if !(spec.modules.iter().any(|m| m == "stationary_charging") && charging_kw > 0.0) {
+        if self.network_day || !(spec.modules.iter().any(|m| m == "stationary_charging") && charging_kw > 0.0) {
             return std::borrow::Cow::Borrowed(&self.track);
         }
         let mut t = self.track.clone();
@@ -704,7 +730,7 @@ impl DesignSpace {
         // run's own; a plug-in train's falls run by run by what the turnarounds do not give
         // back, and within the last run by as much below its end as the run dips.
         let mut day_min_j = balance.run_min_j;
-        g[5] = if plug_in && balance.usable_j > 0.0 {
+        g[5] = if plug_in && balance.usable_j > 0.0 && !self.network_day {
             let used_j = balance.start_j - balance.end_j;
             let recharge_j = d.size("stationary_charging_kw")
                 * 1e3
@@ -786,6 +812,11 @@ impl DesignSpace {
         extra.storage_min_kwh = if balance.usable_j > 0.0 { day_min_j / 3.6e6 } else { f64::NAN };
         extra.storage_refill_kwh = balance.refill_j / 3.6e6;
         extra.storage_refill_source_kwh = (balance.refill_fuel_j + balance.refill_grid_j) / 3.6e6;
+        if balance.usable_j > 0.0 {
+            extra.storage_run_min_kwh = balance.run_min_j / 3.6e6;
+            extra.storage_floor_kwh = bill.storage.iter().map(|w| w.min_j).sum::<f64>() / 3.6e6;
+            extra.storage_charge_efficiency = balance.charge_efficiency;
+        }
         // Where the next run would start: a child of this design starts there.
         [extra.start_battery, extra.start_supercapacitor, extra.start_flywheel] =
             balance.end.map(|f| f.unwrap_or(f64::NAN));
@@ -1006,6 +1037,7 @@ mod tests {
             catalog: ArchitectureCatalog::load(&r.join("config/architectures.toml")).unwrap(),
             components: ComponentCatalog::load(&r.join("config/components.toml")).unwrap(),
             config: DesignConfig::load(&r.join("config/design.toml")).unwrap(),
+            network_day: false,
         }
     }
 

@@ -190,7 +190,7 @@ fn shard_files(files: &[PathBuf], surveyed: &[Surveyed], shard: usize, shards: u
 /// The shard of each item: longest first, each to the least loaded shard (ties: the lower
 /// shard, the earlier item) — Graham's LPT rule, within 4/3 of the best makespan, and the same
 /// in every process.
-fn assign_shards(costs: &[f64], shards: usize) -> Vec<usize> {
+pub fn assign_shards(costs: &[f64], shards: usize) -> Vec<usize> {
     let mut order: Vec<usize> = (0..costs.len()).collect();
     order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]).then(a.cmp(&b)));
     let mut load = vec![0.0f64; shards.max(1)];
@@ -221,7 +221,7 @@ mod tests {
 }
 
 /// `i/n`, or the index from JOB_COMPLETION_INDEX (Kubernetes) or SLURM_ARRAY_TASK_ID with `--shards n`.
-fn shard_of(arg: Option<&str>, shards: Option<usize>) -> anyhow::Result<(usize, usize)> {
+pub fn shard_of(arg: Option<&str>, shards: Option<usize>) -> anyhow::Result<(usize, usize)> {
     if let Some(a) = arg {
         let (i, n) = a.split_once('/').with_context(|| format!("--shard {a:?}: expected i/n"))?;
         let (i, n): (usize, usize) = (

@@ -97,7 +97,7 @@ impl Settings {
         }
     }
 
-    fn inputs(&self) -> anyhow::Result<Inputs> {
+    pub fn inputs(&self) -> anyhow::Result<Inputs> {
         if let Some(d) = &self.config_dir {
             if !d.is_dir() {
                 bail!("--config-dir {}: not a folder", d.display());
@@ -180,26 +180,7 @@ pub fn run_optimize(args: &OptimizeArgs) -> anyhow::Result<()> {
 pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     let inputs = args.settings.inputs()?;
     clean_leftovers(&args.out);
-    // The region the tracks were built for (their report.json), else the folder's name.
-    let reported = std::fs::read_to_string(args.tracks.join("report.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["region"].as_str().map(str::to_string));
-    let region = match reported {
-        Some(r) => region_name(&r)
-            .map_err(|e| anyhow::anyhow!("--tracks {}: report.json names the region: {e}", args.tracks.display()))?,
-        None => {
-            let folder = args
-                .tracks
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .filter(|n| !n.is_empty())
-                .unwrap_or_else(|| "default".into());
-            region_name(&folder).map_err(|e| {
-                anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", args.tracks.display())
-            })?
-        }
-    };
+    let region = region_of(&args.tracks)?;
     let mut inputs = inputs;
     inputs.services = read_services(&args.tracks, &inputs.config)?;
     let t = super::batch::run(&args.tracks, &args.out, &region, &inputs, args.shard.as_deref(), args.shards)?;
@@ -249,11 +230,34 @@ pub fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The region a tracks folder was built for (its report.json, from torpa tracks), else the
+/// folder's name.
+pub fn region_of(tracks: &Path) -> anyhow::Result<String> {
+    // The region the tracks were built for (their report.json), else the folder's name.
+    let reported = std::fs::read_to_string(tracks.join("report.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["region"].as_str().map(str::to_string));
+    match reported {
+        Some(r) => region_name(&r)
+            .map_err(|e| anyhow::anyhow!("--tracks {}: report.json names the region: {e}", tracks.display())),
+        None => {
+            let folder = tracks
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .filter(|n| !n.is_empty())
+                .unwrap_or_else(|| "default".into());
+            region_name(&folder)
+                .map_err(|e| anyhow::anyhow!("--tracks {}: the folder's name is the region: {e}", tracks.display()))
+        }
+    }
+}
+
 /// Each line's own service from `services.parquet` beside the tracks (`torpa tracks` writes
 /// it): a train's year is the line's train-km over its fleet, its day both directions' trips
 /// over the fleet, its turnaround the shorter layover. Lines whose trips have no source but
 /// the defaults keep the design settings' `[service]`; without the file, every line does.
-fn read_services(
+pub fn read_services(
     tracks: &Path,
     config: &DesignConfig,
 ) -> anyhow::Result<std::collections::BTreeMap<String, super::track::LineService>> {

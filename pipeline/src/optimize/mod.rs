@@ -13,9 +13,12 @@
 //! `track` (one track) → `rows` (the result rows and their tables); the tables are written
 //! through `crate::output::hive`.
 
-mod batch;
+pub mod batch;
 mod cli;
 mod rows;
 mod track;
 
-pub use cli::{BatchArgs, OptimizeArgs, run_batch, run_optimize};
+pub use batch::{assign_shards, shard_of};
+pub use cli::{BatchArgs, OptimizeArgs, Settings, read_services, region_of, run_batch, run_optimize};
+pub use rows::finite;
+pub use track::{Inputs, LineService, fingerprint};

@@ -150,6 +150,7 @@ pub fn optimize_track(
         catalog: inputs.catalog.clone(),
         components: inputs.components.clone(),
         config: DesignConfig { service: service.per_train, ..inputs.config.clone() },
+        network_day: false,
     };
     let o = &inputs.config.optimizer;
     let total = space.catalog.architectures.len()
