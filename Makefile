@@ -83,9 +83,10 @@ tracks: $(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps)
 	  tracks --region config/regions/$(REGION).toml --out out/tracks/$(REGION) \
 	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),--mirror $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}})
 
-# The nightly DAG on one machine, the same three steps as deploy/ (Argo, Slurm): the region's
+# The nightly DAG on one machine, the same steps as deploy/ (Argo, Slurm): the region's
 # tracks once (exit 3 — some lines failed for data reasons — goes on), the optimisation as
-# SHARDS local worker processes (rayon's threads shared out), then the summary. Exits 3 when a
+# SHARDS local worker processes (rayon's threads shared out), the network's columns as SHARDS
+# more, the network's master problem, then the summary. Exits 3 when a
 # step recorded data failures, 1 when one failed outright.
 #   make nightly REGION=heidelberg SHARDS=3 [NIGHTLY_OUT=dir] [OPTIMIZE_FLAGS="--population 40"]
 #   [TORPA_BIN=path: a torpa already built]
@@ -106,6 +107,11 @@ nightly: $(if $(TORPA_BIN),,$(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,dep
 	  RAYON_NUM_THREADS=$$threads $$torpa batch --tracks $$tracks --out $$results --shard $$i/$(SHARDS) $(OPTIMIZE_FLAGS) & pids="$$pids $$!"; \
 	done; \
 	for p in $$pids; do wait $$p; note $$? "a shard"; done; \
+	pids=""; for i in $$(seq 0 $$(( $(SHARDS) - 1 ))); do \
+	  RAYON_NUM_THREADS=$$threads $$torpa network --tracks $$tracks --out $$results --shard $$i/$(SHARDS) $(OPTIMIZE_FLAGS) & pids="$$pids $$!"; \
+	done; \
+	for p in $$pids; do wait $$p; note $$? "a network shard"; done; \
+	$$torpa network --tracks $$tracks --out $$results $(OPTIMIZE_FLAGS); note $$? network; \
 	$$torpa summarize --tracks $$tracks --results $$results --out $(NIGHTLY_OUT)/summary; note $$? summarize; \
 	echo "make nightly: $(NIGHTLY_OUT)/summary/summary.md"; exit $$worst
 

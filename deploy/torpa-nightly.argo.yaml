@@ -57,8 +57,27 @@ spec:
                     value: >-
                       batch --tracks /data/tracks/{{workflow.parameters.region}} --out /data/results
                       --shard {{item}}/{{workflow.parameters.shards}}
-            - name: summarize
+            - name: network-columns
               depends: optimise
+              template: torpa
+              withSequence:
+                count: "{{workflow.parameters.shards}}"
+              arguments:
+                parameters:
+                  - name: args
+                    value: >-
+                      network --tracks /data/tracks/{{workflow.parameters.region}} --out /data/results
+                      --shard {{item}}/{{workflow.parameters.shards}}
+            - name: network
+              depends: network-columns
+              template: torpa
+              arguments:
+                parameters:
+                  - name: args
+                    value: >-
+                      network --tracks /data/tracks/{{workflow.parameters.region}} --out /data/results
+            - name: summarize
+              depends: network
               template: torpa
               arguments:
                 parameters:

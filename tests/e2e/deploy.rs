@@ -30,7 +30,7 @@ fn the_cluster_manifests_validate_against_the_kubernetes_schemas() {
 }
 
 /// Runs deploy/nightly-slurm.sh against a fake `sbatch` that records each submission and
-/// answers job ids 101, 102, 103.
+/// answers job ids 101, 102, …
 fn slurm_submissions(dir: &std::path::Path) -> Vec<Vec<String>> {
     let bin = dir.join("bin");
     std::fs::create_dir_all(&bin).unwrap();
@@ -52,7 +52,13 @@ fn slurm_submissions(dir: &std::path::Path) -> Vec<Vec<String>> {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("tracks 101, optimise 102 (array of 16), summary 103"));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains(
+            "tracks 101, optimise 102 (array of 16), network columns 103 (array of 16), network 104, summary 105"
+        ),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     let text = std::fs::read(&log).unwrap();
     text.split(|b| *b == b'\n')
         .filter(|l| !l.is_empty())
@@ -63,18 +69,23 @@ fn slurm_submissions(dir: &std::path::Path) -> Vec<Vec<String>> {
 }
 
 #[test]
-fn the_slurm_chain_submits_three_dependent_jobs_and_goes_on_only_at_exit_3() {
+fn the_slurm_chain_submits_five_dependent_jobs_and_goes_on_only_at_exit_3() {
     let dir = crate::out_dir("slurm");
     let jobs = slurm_submissions(&dir);
-    assert_eq!(jobs.len(), 3, "{jobs:?}");
+    assert_eq!(jobs.len(), 5, "{jobs:?}");
     let has = |job: &[String], arg: &str| job.iter().any(|a| a == arg);
     assert!(!jobs[0].iter().any(|a| a.starts_with("--dependency")));
     assert!(has(&jobs[1], "--dependency=afterok:101") && has(&jobs[1], "--array=0-15"), "{:?}", jobs[1]);
-    assert!(has(&jobs[2], "--dependency=afterok:102"), "{:?}", jobs[2]);
+    assert!(has(&jobs[2], "--dependency=afterok:102") && has(&jobs[2], "--array=0-15"), "{:?}", jobs[2]);
+    assert!(has(&jobs[3], "--dependency=afterok:103"), "{:?}", jobs[3]);
+    assert!(has(&jobs[4], "--dependency=afterok:104"), "{:?}", jobs[4]);
     let wrap = |job: &[String]| job[job.iter().position(|a| a == "--wrap").unwrap() + 1].clone();
     assert!(wrap(&jobs[0]).contains("tracks --region /etc/torpa/regions/germany.toml"));
     assert!(wrap(&jobs[1]).contains("batch --tracks /data/tracks/germany --out /data/results --shards 16"));
-    assert!(wrap(&jobs[2]).contains("summarize"));
+    assert!(wrap(&jobs[2]).contains("network --tracks /data/tracks/germany --out /data/results --shards 16"));
+    assert!(wrap(&jobs[3]).contains("network --tracks /data/tracks/germany --out /data/results"));
+    assert!(!wrap(&jobs[3]).contains("--shard"));
+    assert!(wrap(&jobs[4]).contains("summarize"));
     // Each wrapped command, run with a fake torpa: exit 3 lets the chain go on, 1 stops it.
     for (torpa_rc, job_rc) in [(0, 0), (3, 0), (1, 1), (101, 101)] {
         let fake = dir.join(format!("torpa-{torpa_rc}"));
@@ -88,7 +99,7 @@ fn the_slurm_chain_submits_three_dependent_jobs_and_goes_on_only_at_exit_3() {
 }
 
 #[test]
-fn the_argo_nightly_validates_against_argos_schema_and_chains_the_three_steps() {
+fn the_argo_nightly_validates_against_argos_schema_and_chains_its_steps() {
     let Some(python) = std::env::var_os("TORPA_PYTHON").map(PathBuf::from) else {
         println!("skipped: TORPA_PYTHON is not set (make test sets up target/py with hera)");
         return;
@@ -105,6 +116,8 @@ fn the_argo_nightly_validates_against_argos_schema_and_chains_the_three_steps() 
     for needed in [
         "depends: tracks",
         "depends: optimise",
+        "depends: network-columns",
+        "depends: network",
         "withSequence:",
         "--shard {{item}}/{{workflow.parameters.shards}}",
         "[ $rc = 3 ] && exit 0",

@@ -1,5 +1,6 @@
 //! `make nightly`: the nightly DAG's steps on one machine (tracks → shards as local worker
-//! processes → summary) give the same results as one unsharded batch.
+//! processes → network columns as shards → network → summary) give the same results as one
+//! unsharded batch and one unsharded network.
 
 use std::path::Path;
 use std::process::Command;
@@ -9,7 +10,7 @@ use crate::{out_dir, root, torpa};
 /// Every table file below `dir` (runs/ left out: it holds the wall time) with its bytes.
 fn tables(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
-    for table in ["designs", "pareto", "best"] {
+    for table in ["designs", "pareto", "best", "network"] {
         let mut stack = vec![dir.join(table)];
         while let Some(d) = stack.pop() {
             for e in std::fs::read_dir(&d).unwrap() {
@@ -27,7 +28,7 @@ fn tables(dir: &Path) -> Vec<(String, Vec<u8>)> {
 }
 
 #[test]
-fn make_nightly_with_three_shards_equals_one_unsharded_batch() {
+fn make_nightly_with_three_shards_equals_one_unsharded_batch_and_network() {
     let Some(data) = crate::tracks::sample_data() else { return };
     let dir = out_dir("nightly");
     let flags = "--population 16 --generations 2";
@@ -50,6 +51,11 @@ fn make_nightly_with_three_shards_equals_one_unsharded_batch() {
     args.extend(flags.split(' '));
     let o = torpa(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut args = vec!["network", "--tracks", tracks.to_str().unwrap(), "--out", single.to_str().unwrap()];
+    args.extend(flags.split(' '));
+    let o = torpa(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(night.join("results/network/summary.md").exists());
     let (a, b) = (tables(&night.join("results")), tables(&single));
     assert!(a.len() >= 3 * 4, "{} files", a.len());
     assert_eq!(a.iter().map(|(p, _)| p).collect::<Vec<_>>(), b.iter().map(|(p, _)| p).collect::<Vec<_>>());

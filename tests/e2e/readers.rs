@@ -101,6 +101,36 @@ fn every_table_opens_in_polars_pyarrow_pandas_and_duckdb() {
         let rows =
             polars::prelude::ParquetReader::new(std::fs::File::open(&summary).unwrap()).finish().unwrap().height();
         assert_eq!(rows, crate::tracks::xml_files(&out).len());
+        // The network's tables over the same results.
+        let o = torpa(&[
+            "network",
+            "--tracks",
+            out.to_str().unwrap(),
+            "--out",
+            analyst.join("out/results").to_str().unwrap(),
+            "--population",
+            "40",
+            "--generations",
+            "3",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let net = analyst.join("out/results/network");
+        for name in ["designs", "front", "best"] {
+            tables.push(
+                serde_json::json!({"name": format!("network {name}"), "path": net.join(format!("{name}.parquet")),
+                "hive": false, "bool": ["feasible"],
+                "int": ["design", "lines_infeasible", "chargers", "charging_points", "islands", "fleet_size"],
+                "category": ["fleet", "fleet_architecture", "step"]}),
+            );
+        }
+        tables.push(serde_json::json!({"name": "network lines", "path": net.join("lines.parquet"), "hive": false,
+            "bool": ["feasible"], "int": ["design", "fleet", "runs_per_train_per_day"],
+            "category": ["fleet_architecture", "architecture"], "list": ["chargers_used", "islands_used"]}));
+        tables
+            .push(serde_json::json!({"name": "network chargers", "path": net.join("chargers.parquet"), "hive": false,
+            "int": ["design", "points"], "category": ["fleet_architecture"], "list": ["lines_served"]}));
+        tables.push(serde_json::json!({"name": "network islands", "path": net.join("islands.parquet"), "hive": false,
+            "int": ["design"], "category": ["fleet_architecture"], "list": ["lines_served"]}));
         let o = std::process::Command::new(&python)
             .arg(root().join("tests/readers/readme_snippets.py"))
             .arg(root().join("README.md"))

@@ -35,7 +35,7 @@ pub fn map_svg(
     catalog: &ArchitectureCatalog,
     paths: &BTreeMap<String, Vec<Vec<[f64; 2]>>>,
 ) -> String {
-    let (w, h, margin, map_w): (f64, f64, f64, f64) = (1100.0, 700.0, 30.0, 760.0);
+    let (w, h, margin, map_w): (f64, f64, f64, f64) = (1280.0, 700.0, 30.0, 760.0);
     let mut out = format!(
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12"><rect width="100%" height="100%" fill="white"/><text x="{margin}" y="22" font-size="15">Network design {}: {} fleet, {:.0} k€ a year — lines by architecture, chargers by power, wire islands heavy</text>"#,
         design.id,
@@ -63,8 +63,8 @@ pub fn map_svg(
             (x0, x1, y0, y1) = (x0.min(p[0]), x1.max(p[0]), y0.min(p[1]), y1.max(p[1]));
         }
         let k = ((y0 + y1) / 2.0).to_radians().cos();
-        let span = ((x1 - x0) * k).max(y1 - y0).max(1e-6);
-        let scale = (map_w - 2.0 * margin).min(h - 2.0 * margin - 60.0) / span;
+        let scale =
+            ((map_w - 2.0 * margin) / ((x1 - x0) * k).max(1e-6)).min((h - 2.0 * margin - 60.0) / (y1 - y0).max(1e-6));
         let px = |p: [f64; 2]| (margin + (p[0] - x0) * k * scale, 60.0 + (y1 - p[1]) * scale);
         for (l, legs) in geometry.iter().enumerate() {
             let dash = if problem.options[l][design.choice[l]].feasible { "" } else { r#" stroke-dasharray="7 4""# };
@@ -94,6 +94,25 @@ pub fn map_svg(
                     out,
                     r#"<line x1="{ax:.1}" y1="{ay:.1}" x2="{bx:.1}" y2="{by:.1}" stroke="black" stroke-width="7" stroke-opacity="0.6"/>"#
                 );
+            }
+        }
+        // The termini, named once each (grey), where no charger names them.
+        let mut named: std::collections::BTreeSet<&str> =
+            design.totals.chargers.iter().map(|c| c.station.as_str()).collect();
+        for l in problem.lines {
+            for stop in [&l.origin, &l.destination] {
+                if let (Some(lon), Some(lat)) = (stop.lon, stop.lat)
+                    && named.insert(stop.id.as_str())
+                {
+                    let (x, y) = px([lon, lat]);
+                    let _ = write!(
+                        out,
+                        r##"<circle cx="{x:.1}" cy="{y:.1}" r="2.5" fill="#555"/><text x="{:.1}" y="{:.1}" fill="#555" font-size="10">{}</text>"##,
+                        x + 4.0,
+                        y - 4.0,
+                        xml_escape(&stop.name)
+                    );
+                }
             }
         }
         let top = design.totals.chargers.iter().map(|c| c.power_kw).fold(1.0, f64::max);
