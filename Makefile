@@ -89,15 +89,22 @@ tracks: $(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps)
 # more, the network's master problem, then the summary. Exits 3 when a
 # step recorded data failures, 1 when one failed outright.
 #   make nightly REGION=heidelberg SHARDS=3 [NIGHTLY_OUT=dir] [OPTIMIZE_FLAGS="--population 40"]
-#   [TORPA_BIN=path: a torpa already built]
+#   [TORPA_BIN=path: a torpa already built] [ENGINE=slurm: the same steps as jobs on the Slurm
+#   cluster SLURM_CONF names (deploy/nightly-slurm.sh, waited for); deploy/slurm-local.sh
+#   starts a single-node one]
 SHARDS ?= 2
 NIGHTLY_OUT ?= out/nightly/$(REGION)
 OPTIMIZE_FLAGS ?=
 TORPA_BIN ?=
+ENGINE ?= local
 nightly: $(if $(TORPA_BIN),,$(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps))
 	@set -u; \
 	$(if $(or $(TORPA_BIN),$(filter $(REGION),$(SAMPLE_REGIONS))),,$(CARGO) build -q --release -p torpa --bins || exit 1;) \
 	torpa="$(or $(TORPA_BIN),$(if $(filter $(REGION),$(SAMPLE_REGIONS)),$(TORPA_DEBUG),target/release/torpa))"; \
+	$(if $(filter slurm,$(ENGINE)),REGION=$(REGION) SHARDS=$(SHARDS) DATA="$$(mkdir -p $(NIGHTLY_OUT) && realpath $(NIGHTLY_OUT))" \
+	  REGIONS=$(CURDIR)/config/regions TORPA="$$(realpath $$torpa)" FLAGS="$(OPTIMIZE_FLAGS)" WAIT=1 \
+	  $(if $(filter $(REGION),$(SAMPLE_REGIONS)),MIRROR="$$(realpath $${TORPA_MIRROR:-$${TORPA_SAMPLE_DATA:-../shared/data}})") \
+	  bash deploy/nightly-slurm.sh; exit $$?;) \
 	tracks="$(NIGHTLY_OUT)/tracks/$(REGION)"; results="$(NIGHTLY_OUT)/results"; worst=0; \
 	note() { rc=$$1; if [ $$rc = 3 ]; then worst=3; elif [ $$rc != 0 ]; then echo "make nightly: $$2 failed (exit $$rc)"; exit $$rc; fi; }; \
 	$$torpa tracks --region config/regions/$(REGION).toml --cache $(NIGHTLY_OUT)/cache --out $$tracks \
