@@ -11,7 +11,7 @@ CARGO ?= cargo
 # Written as if/elif so that root never gets sudo: `a || b && c` is `(a || b) && c` in sh.
 SUDO := $(shell if [ "$$(id -u)" = 0 ]; then :; elif command -v sudo >/dev/null; then echo sudo; fi)
 
-.PHONY: deps pyenv build demo test fuzz bench tracks nightly fmt clean
+.PHONY: deps deps-engines pyenv build demo test fuzz bench tracks nightly fmt clean
 
 # One debug build for demo, tracks and test: `cargo build -p torpa` resolves other features than
 # `cargo test --workspace --all-targets` (dev-dependencies unify features), which compiled
@@ -38,6 +38,17 @@ deps:
 	  $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libxml2-utils >/dev/null; \
 	fi
 
+# What the test suite runs for real beside the build: a single-node Slurm cluster (munge,
+# slurmctld, slurmd, slurm-client) and the container image (podman with runc, mmdebstrap for
+# its Debian base, since no registry image can be pulled).
+ENGINE_PACKAGES := munge slurmctld slurmd slurm-client podman runc mmdebstrap
+deps-engines: deps
+	@missing=""; for c in munged slurmctld slurmd sbatch podman runc mmdebstrap; do command -v $$c >/dev/null || missing="$$missing $$c"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "make deps-engines: installing $(ENGINE_PACKAGES) (the tests run the nightly on a real Slurm cluster and build the image;$$missing missing)"; \
+	  $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(ENGINE_PACKAGES) >/dev/null; \
+	fi
+
 build: deps
 	$(CARGO) build --workspace --all-targets
 
@@ -57,7 +68,7 @@ $(PYENV)/.installed: tests/readers/requirements.txt
 
 pyenv: deps $(PYENV)/.installed
 
-test: deps pyenv
+test: deps deps-engines pyenv
 	TORPA_PYTHON=$(CURDIR)/$(PYENV)/bin/python $(CARGO) test --workspace --all-targets
 
 # The fuzz suites (issue 14) with fresh seeds until SECS have passed: make fuzz SECS=3600.
@@ -86,8 +97,9 @@ tracks: $(if $(filter $(REGION),$(SAMPLE_REGIONS)),build,deps)
 # The nightly DAG on one machine, the same steps as deploy/ (Argo, Slurm): the region's
 # tracks once (exit 3 — some lines failed for data reasons — goes on), the optimisation as
 # SHARDS local worker processes (rayon's threads shared out), the network's columns as SHARDS
-# more, the network's master problem, then the summary. Exits 3 when a
-# step recorded data failures, 1 when one failed outright.
+# more, the network's master problem, then the summary. Its recipe exits 3 when a
+# step recorded data failures, 1 when one failed outright (make itself then exits 2 and prints
+# the recipe's "Error 3"; deploy/nightly-slurm.sh with WAIT=1 exits 3 itself).
 #   make nightly REGION=heidelberg SHARDS=3 [NIGHTLY_OUT=dir] [OPTIMIZE_FLAGS="--population 40"]
 #   [TORPA_BIN=path: a torpa already built] [ENGINE=slurm: the same steps as jobs on the Slurm
 #   cluster SLURM_CONF names (deploy/nightly-slurm.sh, waited for); deploy/slurm-local.sh

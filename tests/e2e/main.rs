@@ -14,6 +14,7 @@ mod nightly;
 mod optimize;
 mod readers;
 mod setup;
+mod slurm;
 mod tracks;
 mod validate;
 

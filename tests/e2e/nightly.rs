@@ -8,7 +8,7 @@ use std::process::Command;
 use crate::{out_dir, root, torpa};
 
 /// Every table file below `dir` (runs/ left out: it holds the wall time) with its bytes.
-fn tables(dir: &Path) -> Vec<(String, Vec<u8>)> {
+pub(crate) fn tables(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
     for table in ["designs", "pareto", "best", "network"] {
         let mut stack = vec![dir.join(table)];
