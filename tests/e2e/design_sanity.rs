@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
 
-use crate::{out_dir, root, torpa};
+use crate::{bools, f64s, out_dir, root, strs, torpa};
 
 fn scan(out: &Path, table: &str) -> DataFrame {
     let dir = out.join(table);
@@ -28,22 +28,6 @@ fn scan(out: &Path, table: &str) -> DataFrame {
         all.vstack_mut(&f).unwrap();
     }
     all
-}
-
-fn f64s(df: &DataFrame, col: &str) -> Vec<Option<f64>> {
-    let c = df.column(col).unwrap_or_else(|_| panic!("no column {col}")).f64().unwrap();
-    (0..c.len()).map(|i| c.get(i)).collect()
-}
-
-fn strs(df: &DataFrame, col: &str) -> Vec<String> {
-    let c = df.column(col).unwrap().cast(&DataType::String).unwrap();
-    let c = c.str().unwrap();
-    (0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect()
-}
-
-fn bools(df: &DataFrame, col: &str) -> Vec<bool> {
-    let c = df.column(col).unwrap().bool().unwrap();
-    (0..c.len()).map(|i| c.get(i).unwrap()).collect()
 }
 
 /// Share of the track's length under a wire or third rail.

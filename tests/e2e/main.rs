@@ -39,6 +39,26 @@ pub fn summarize(tracks: &Path, results: &Path, out: &Path) -> std::process::Out
     ])
 }
 
+/// A column's values as numbers (cast), null as None.
+pub fn f64s(df: &DataFrame, col: &str) -> Vec<Option<f64>> {
+    let c = df.column(col).unwrap_or_else(|_| panic!("no column {col}")).cast(&DataType::Float64).unwrap();
+    let c = c.f64().unwrap();
+    (0..c.len()).map(|i| c.get(i)).collect()
+}
+
+/// A column's values as text (cast), null as "".
+pub fn strs(df: &DataFrame, col: &str) -> Vec<String> {
+    let c = df.column(col).unwrap().cast(&DataType::String).unwrap();
+    let c = c.str().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect()
+}
+
+/// A column of flags, null as false.
+pub fn bools(df: &DataFrame, col: &str) -> Vec<bool> {
+    let c = df.column(col).unwrap().bool().unwrap();
+    (0..c.len()).map(|i| c.get(i).unwrap_or(false)).collect()
+}
+
 pub fn out_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("torpa-e2e-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

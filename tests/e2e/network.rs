@@ -7,29 +7,12 @@ use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
 
-use crate::{out_dir, root, torpa};
+use crate::{bools, f64s, out_dir, root, strs, torpa};
 
 fn read(path: &Path) -> DataFrame {
     ParquetReader::new(std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
         .finish()
         .unwrap()
-}
-
-fn f64s(df: &DataFrame, col: &str) -> Vec<Option<f64>> {
-    let c = df.column(col).unwrap_or_else(|_| panic!("no column {col}")).cast(&DataType::Float64).unwrap();
-    let c = c.f64().unwrap();
-    (0..c.len()).map(|i| c.get(i)).collect()
-}
-
-fn strs(df: &DataFrame, col: &str) -> Vec<String> {
-    let c = df.column(col).unwrap().cast(&DataType::String).unwrap();
-    let c = c.str().unwrap();
-    (0..c.len()).map(|i| c.get(i).unwrap_or_default().to_string()).collect()
-}
-
-fn bools(df: &DataFrame, col: &str) -> Vec<bool> {
-    let c = df.column(col).unwrap().bool().unwrap();
-    (0..c.len()).map(|i| c.get(i).unwrap_or(false)).collect()
 }
 
 fn lists(df: &DataFrame, col: &str) -> Vec<Vec<String>> {

@@ -137,7 +137,10 @@ fn the_nightly_runs_on_a_real_slurm_cluster_survives_a_killed_shard_and_equals_t
     let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert_eq!(o.status.code(), Some(3), "{log}");
     assert!(log.contains("some steps recorded data failures"), "{log}");
-    assert!(partial.join("results/network/summary.md").exists() && partial.join("summary/lauf/summary.md").exists(), "{log}");
+    assert!(
+        partial.join("results/network/summary.md").exists() && partial.join("summary/lauf/summary.md").exists(),
+        "{log}"
+    );
     drop(cluster);
     std::fs::remove_dir_all(dir).unwrap();
 }

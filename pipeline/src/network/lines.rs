@@ -168,12 +168,7 @@ pub fn read_lines(
     services: &BTreeMap<String, LineService>,
     default: LineService,
 ) -> anyhow::Result<Vec<Result<Line, (PathBuf, String)>>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(tracks)
-        .with_context(|| format!("reading {}", tracks.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "xml"))
-        .collect();
-    files.sort();
+    let files = crate::optimize::batch::track_files(tracks)?;
     let days = days(tracks)?;
     let mut out = Vec::new();
     for file in files {

@@ -23,6 +23,17 @@ pub struct Tally {
     pub io_failed: Vec<String>,
 }
 
+/// The track files of a folder (`*.xml`), in name order.
+pub fn track_files(tracks: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(tracks)
+        .with_context(|| format!("reading {}", tracks.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "xml"))
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
 /// Optimise the tracks of `tracks` (this shard's: `--shard i/n`, or the engine's index with
 /// `--shards n`) into `out` under `region`.
 pub fn run(
@@ -33,12 +44,7 @@ pub fn run(
     shard_arg: Option<&str>,
     shards_arg: Option<usize>,
 ) -> anyhow::Result<Tally> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(tracks)
-        .with_context(|| format!("reading {}", tracks.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "xml"))
-        .collect();
-    files.sort();
+    let files = track_files(tracks)?;
     let (shard, shards) = shard_of(shard_arg, shards_arg)?;
     let surveyed = survey(&files);
     refuse_duplicate_ids(&files, &surveyed)?;
