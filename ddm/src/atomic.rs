@@ -147,6 +147,17 @@ impl Staged {
         Ok(())
     }
 
+    /// Take `path`'s place in the set now (its rename comes in this order) and give the
+    /// [`Slot`] that writes its temporary, from any thread: writers of several files then
+    /// encode and flush side by side. A slot never written fails the commit (nothing after
+    /// it is placed).
+    pub fn reserve(&mut self, path: &Path) -> std::io::Result<Slot> {
+        std::fs::create_dir_all(&self.tmp_dir)?;
+        let tmp = temporary(&self.tmp_dir, path);
+        self.files.push((tmp.clone(), path.to_path_buf()));
+        Ok(Slot { tmp })
+    }
+
     /// Rename every file into place. A folder a file needs that is not there yet is never
     /// made empty: it is built around the file among the temporaries and renamed into place
     /// with it, so that a kill between the two leaves no empty partition folder that a
@@ -226,6 +237,19 @@ fn remove_empty_parents(path: &Path, root: &Path) {
         if dir == root || !dir.starts_with(root) || std::fs::remove_dir(dir).is_err() {
             break;
         }
+    }
+}
+
+/// One file's place in a [`Staged`] set, reserved in order and written from any thread.
+#[derive(Debug)]
+pub struct Slot {
+    tmp: PathBuf,
+}
+
+impl Slot {
+    /// Write `bytes` to the temporary, flushed (as [`Staged::add`]).
+    pub fn write(&self, bytes: &[u8]) -> std::io::Result<()> {
+        write_temporary(&self.tmp, bytes)
     }
 }
 
@@ -432,6 +456,36 @@ mod tests {
         }
         assert_eq!(clean_stale(&dir), 1);
         assert!(!dead.exists() && live.exists() && foreign.exists());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn reserved_slots_written_from_threads_are_placed_in_reserve_order() {
+        let dir = std::env::temp_dir().join(format!("torpa-slots-{}", std::process::id()));
+        let tmp = dir.join("tmp");
+        let (a, b, c) = (dir.join("a.parquet"), dir.join("b.csv"), dir.join("summary.json"));
+        let mut s = Staged::new(&tmp);
+        let (sa, sb) = (s.reserve(&a).unwrap(), s.reserve(&b).unwrap());
+        std::thread::scope(|scope| {
+            scope.spawn(|| sb.write(b"b").unwrap());
+            scope.spawn(|| sa.write(b"a").unwrap());
+        });
+        s.add(&c, b"c").unwrap();
+        assert!(!a.exists() && !b.exists());
+        s.commit().unwrap();
+        assert_eq!(
+            [a.as_path(), &b, &c].map(|p| std::fs::read(p).unwrap()),
+            [b"a".to_vec(), b"b".to_vec(), b"c".to_vec()]
+        );
+        // A slot never written fails the commit: what comes after it (the summary) is not
+        // placed, and no temporary stays.
+        std::fs::remove_file(&c).unwrap();
+        let mut s = Staged::new(&tmp);
+        let _unwritten = s.reserve(&a).unwrap();
+        s.add(&c, b"c").unwrap();
+        assert!(s.commit().is_err());
+        assert!(!c.exists(), "the completing file is never in place after a missing one");
+        assert_eq!(std::fs::read_dir(&tmp).unwrap().count(), 0);
         std::fs::remove_dir_all(dir).unwrap();
     }
 

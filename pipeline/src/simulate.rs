@@ -125,20 +125,25 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let written = (|| {
         let mut staged = ddm::atomic::Staged::new(&tmp);
         let series = result.series.as_ref().expect("recorded");
-        // Encoded side by side (most of a run's time is in its writers), staged in order.
-        let (parquet, csv, svg) = std::thread::scope(|scope| {
-            let parquet = scope.spawn(|| output::timeseries::parquet_bytes(series));
-            let csv = scope.spawn(|| output::timeseries::csv_bytes(series));
-            let svg = output::plot::render(&track, &result);
-            (parquet.join().expect("the Parquet encoder"), csv.join().expect("the CSV encoder"), svg)
-        });
-        output::summary::write(&summary, &args.out.join("summary.json"), &mut staged)?;
-        for (name, bytes) in
-            [("timeseries.parquet", parquet?), ("timeseries.csv", csv?), ("profile.svg", svg.into_bytes())]
-        {
+        // Encoded and flushed to the disk side by side (most of a run's time is in its
+        // writers); renamed in this order, the summary last.
+        let slot = |staged: &mut ddm::atomic::Staged, name: &str| {
             let path = args.out.join(name);
-            staged.add(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
-        }
+            staged.reserve(&path).map(|s| (s, path))
+        };
+        let parquet = slot(&mut staged, "timeseries.parquet")?;
+        let csv = slot(&mut staged, "timeseries.csv")?;
+        let svg = slot(&mut staged, "profile.svg")?;
+        let write = |(slot, path): &(ddm::atomic::Slot, std::path::PathBuf), bytes: &[u8]| {
+            slot.write(bytes).with_context(|| format!("writing {}", path.display()))
+        };
+        std::thread::scope(|scope| {
+            let parquet = scope.spawn(|| write(&parquet, &output::timeseries::parquet_bytes(series)?));
+            let csv = scope.spawn(|| write(&csv, &output::timeseries::csv_bytes(series)?));
+            let svg = write(&svg, output::plot::render(&track, &result).as_bytes());
+            parquet.join().expect("the Parquet encoder").and(csv.join().expect("the CSV encoder")).and(svg)
+        })?;
+        output::summary::write(&summary, &args.out.join("summary.json"), &mut staged)?;
         staged.commit().with_context(|| format!("writing the outputs into {}", args.out.display()))
     })();
     let _ = std::fs::remove_dir(&tmp);

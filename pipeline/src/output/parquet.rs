@@ -23,7 +23,13 @@ pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
         ("torpa:schema".into(), SCHEMA_VERSION.into()),
     ]);
     let mut bytes = Vec::new();
+    // A table of at most polars' default row-group size is one row group either way; saying
+    // so spares the writer its path for many small chunks, whose first use fills an 8 MiB
+    // buffer of zeros (a third of a `torpa simulate`'s Parquet time). Same bytes.
+    const ROW_GROUP: usize = 512 * 512;
+    let row_group = (1..=ROW_GROUP).contains(&df.height()).then_some(df.height());
     ParquetWriter::new(&mut bytes)
+        .with_row_group_size(row_group)
         .with_key_value_metadata(Some(metadata))
         .finish(df)
         .map_err(|e| anyhow::anyhow!("encoding the {table} table: {e}"))?;

@@ -72,6 +72,31 @@ fn data_range(lines: &[(String, &[f64], &str)]) -> (f64, f64) {
     (lo.min(0.0), hi.max(0.0))
 }
 
+/// `x,y` with one decimal each, as `{:.1}` writes them but rounded half away from zero (a
+/// tenth of a pixel either way): `format!`'s exact decimal expansion was most of a
+/// `torpa simulate`'s plotting time.
+fn point(d: &mut String, x: f64, y: f64) {
+    tenths(d, x);
+    d.push(',');
+    tenths(d, y);
+}
+
+fn tenths(d: &mut String, v: f64) {
+    let t = (v * 10.0).round();
+    if !(t.abs() < 1e15) {
+        let _ = write!(d, "{v:.1}");
+        return;
+    }
+    let t = t as i64;
+    if t < 0 {
+        d.push('-');
+    }
+    let a = t.unsigned_abs();
+    d.push_str(itoa::Buffer::new().format(a / 10));
+    d.push('.');
+    d.push(char::from(b'0' + (a % 10) as u8));
+}
+
 /// Downsample a polyline to at most ~2 points per pixel column, keeping extremes.
 fn path(xs: &[f64], ys: &[f64], x: impl Fn(f64) -> f64, y: impl Fn(f64) -> f64) -> String {
     let mut d = String::new();
@@ -84,9 +109,13 @@ fn path(xs: &[f64], ys: &[f64], x: impl Fn(f64) -> f64, y: impl Fn(f64) -> f64) 
         if px > last_px || i + 1 == xs.len() {
             let cmd = if d.is_empty() { 'M' } else { 'L' };
             if hi > lo && cmd == 'L' {
-                let _ = write!(d, "L{px:.1},{:.1}L{px:.1},{:.1}", y(lo), y(hi));
+                for v in [lo, hi] {
+                    d.push('L');
+                    point(&mut d, px, y(v));
+                }
             }
-            let _ = write!(d, "{cmd}{px:.1},{:.1}", y(b));
+            d.push(cmd);
+            point(&mut d, px, y(b));
             last_px = px;
             lo = f64::INFINITY;
             hi = f64::NEG_INFINITY;
@@ -296,5 +325,21 @@ mod tests {
         assert_eq!(tick_label(20.0, 20.0), "20");
         assert_eq!(tick_label(-0.0, 0.2), "0.0");
         assert_eq!(tick_label(1.25, 0.05), "1.25");
+    }
+
+    #[test]
+    fn a_point_is_written_with_one_decimal_as_format_does() {
+        // Against `{:.1}` where the decimal is not a tie; a tie goes away from zero.
+        for v in [0.0, 7.0, 12.34, 99.96, -3.21, 1379.99, 250.049, 0.05 + 1e-9] {
+            let mut d = String::new();
+            tenths(&mut d, v);
+            assert_eq!(d, format!("{v:.1}"), "{v}");
+        }
+        let mut d = String::new();
+        point(&mut d, 0.25, -0.04);
+        assert_eq!(d, "0.3,0.0");
+        let mut d = String::new();
+        tenths(&mut d, f64::NAN);
+        assert_eq!(d, "NaN");
     }
 }

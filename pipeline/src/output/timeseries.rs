@@ -3,29 +3,35 @@
 use ddm::sim::Timeseries;
 use polars::prelude::*;
 
-/// Named numeric columns in output order (the driving state is added separately).
-fn numeric_columns(s: &Timeseries) -> Vec<(String, Vec<f64>)> {
-    let kmh = |v: &[f64]| v.iter().map(|x| x * 3.6).collect::<Vec<f64>>();
-    let kw = |v: &[f64]| v.iter().map(|x| x / 1e3).collect::<Vec<f64>>();
+use std::borrow::Cow;
+
+/// Named numeric columns in output order (the driving state is added separately); the
+/// recorded ones borrowed, the converted ones (km/h, kW) computed.
+fn numeric_columns(s: &Timeseries) -> Vec<(String, Cow<'_, [f64]>)> {
+    let kmh = |v: &[f64]| Cow::Owned(v.iter().map(|x| x * 3.6).collect::<Vec<f64>>());
+    let kw = |v: &[f64]| Cow::Owned(v.iter().map(|x| x / 1e3).collect::<Vec<f64>>());
+    fn b(v: &[f64]) -> Cow<'_, [f64]> {
+        Cow::Borrowed(v)
+    }
     let mut cols = vec![
-        ("t_s".to_string(), s.t_s.clone()),
-        ("s_m".to_string(), s.s_m.clone()),
-        ("v_mps".to_string(), s.v_mps.clone()),
+        ("t_s".to_string(), b(&s.t_s)),
+        ("s_m".to_string(), b(&s.s_m)),
+        ("v_mps".to_string(), b(&s.v_mps)),
         ("v_kmh".to_string(), kmh(&s.v_mps)),
         ("v_limit_kmh".to_string(), kmh(&s.v_limit_mps)),
-        ("a_mps2".to_string(), s.a_mps2.clone()),
-        ("f_traction_n".to_string(), s.f_traction_n.clone()),
-        ("f_brake_n".to_string(), s.f_brake_n.clone()),
-        ("f_gradient_n".to_string(), s.f_gradient_n.clone()),
-        ("f_rolling_n".to_string(), s.f_rolling_n.clone()),
-        ("f_bearing_n".to_string(), s.f_bearing_n.clone()),
-        ("f_drag_n".to_string(), s.f_drag_n.clone()),
-        ("f_curve_n".to_string(), s.f_curve_n.clone()),
+        ("a_mps2".to_string(), b(&s.a_mps2)),
+        ("f_traction_n".to_string(), b(&s.f_traction_n)),
+        ("f_brake_n".to_string(), b(&s.f_brake_n)),
+        ("f_gradient_n".to_string(), b(&s.f_gradient_n)),
+        ("f_rolling_n".to_string(), b(&s.f_rolling_n)),
+        ("f_bearing_n".to_string(), b(&s.f_bearing_n)),
+        ("f_drag_n".to_string(), b(&s.f_drag_n)),
+        ("f_curve_n".to_string(), b(&s.f_curve_n)),
         ("p_wheel_kw".to_string(), kw(&s.p_wheel_w)),
     ];
     for c in &s.modules {
         if c.values.len() == s.len() {
-            cols.push((c.name.clone(), c.values.clone()));
+            cols.push((c.name.clone(), b(&c.values)));
         }
     }
     cols
@@ -45,7 +51,7 @@ pub fn parquet_bytes(s: &Timeseries) -> anyhow::Result<Vec<u8>> {
         if is_flag(&name) {
             columns.push(Column::new(name.as_str().into(), values.iter().map(|v| *v > 0.5).collect::<Vec<bool>>()));
         } else {
-            columns.push(Column::new(name.as_str().into(), values));
+            columns.push(Column::new(name.as_str().into(), values.into_owned()));
         }
     }
     let states: Vec<&str> = s.state.iter().map(|st| st.name()).collect();
@@ -69,26 +75,28 @@ fn float<'a>(v: f64, buf: &'a mut ryu::Buffer) -> &'a str {
     }
 }
 
-/// The same columns as the Parquet file, through the `csv` crate: floats with a decimal
-/// point, flags as `true`/`false`, the state by name.
+/// The same columns as the Parquet file: floats with a decimal point (the shortest text that
+/// reads back as the same number), flags as `true`/`false`, the state by name.
 pub fn csv_bytes(s: &Timeseries) -> anyhow::Result<Vec<u8>> {
     let cols = numeric_columns(s);
-    let mut w = csv::Writer::from_writer(Vec::with_capacity(s.len() * cols.len() * 10));
+    // The header through the csv crate (it quotes a name that needs it); the cells, numbers
+    // and state names that never need quoting, written straight into the buffer.
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(s.len() * (cols.len() + 2) * 16));
     let header: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).chain(["state", "section"]).collect();
     w.write_record(&header)?;
+    let mut out = w.into_inner().map_err(|e| anyhow::anyhow!("encoding the CSV: {e}"))?;
     let flags: Vec<bool> = cols.iter().map(|(n, _)| is_flag(n)).collect();
     let (mut buf, mut int) = (ryu::Buffer::new(), itoa::Buffer::new());
     for i in 0..s.len() {
         for ((_, v), flag) in cols.iter().zip(&flags) {
-            if *flag {
-                w.write_field(if v[i] > 0.5 { "true" } else { "false" })?;
-            } else {
-                w.write_field(float(v[i], &mut buf))?;
-            }
+            let cell = if *flag { if v[i] > 0.5 { "true" } else { "false" } } else { float(v[i], &mut buf) };
+            out.extend_from_slice(cell.as_bytes());
+            out.push(b',');
         }
-        w.write_field(s.state[i].name())?;
-        w.write_field(int.format(s.section[i]))?;
-        w.write_record(None::<&[u8]>)?;
+        out.extend_from_slice(s.state[i].name().as_bytes());
+        out.push(b',');
+        out.extend_from_slice(int.format(s.section[i]).as_bytes());
+        out.push(b'\n');
     }
-    w.into_inner().map_err(|e| anyhow::anyhow!("encoding the CSV: {e}"))
+    Ok(out)
 }
