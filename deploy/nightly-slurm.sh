@@ -57,7 +57,14 @@ echo "submitted: tracks $tracks, optimise $optimise (array of $SHARDS), network 
 
 # Wait until no job of the chain is queued or running, then read how each ended.
 jobs="$tracks,$optimise,$columns,$network,$summary"
-while [ -n "$(squeue -h -j "$jobs" -o %i 2>/dev/null)" ]; do sleep 2; done
+# A job whose dependency failed can never run: the chain has ended (a cluster without
+# kill_invalid_depend would keep it pending), so its dependants are cancelled here.
+while [ -n "$(squeue -h -j "$jobs" -o %i 2>/dev/null)" ]; do
+  if squeue -h -j "$jobs" -o %r 2>/dev/null | grep -q DependencyNeverSatisfied; then
+    scancel $tracks $optimise $columns $network $summary 2>/dev/null || true
+  fi
+  sleep 2
+done
 for j in $tracks $optimise $columns $network $summary; do
   states=$(scontrol -o show job "$j" | grep -o 'JobState=[A-Z_]*' | sort -u | cut -d= -f2 | tr '\n' ' ')
   name=$(scontrol -o show job "$j" | grep -o 'JobName=[^ ]*' | head -1 | cut -d= -f2)

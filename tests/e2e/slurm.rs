@@ -4,7 +4,8 @@
 //! folder, ports on 127.0.0.1, stopped by their pids at the end). `make nightly ENGINE=slurm`
 //! runs tracks → an array of shards → the network's columns → the network → the summary as
 //! chained jobs; one shard's torpa is killed (-9) mid-run and runs again within its job; the
-//! tables equal a local `make nightly`'s byte for byte; exit 3 of a step still reaches the end.
+//! tables equal a local `make nightly`'s byte for byte; exit 3 of a step still reaches the end
+//! and the night says 3; a step that fails stops the chain and the night says which.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -141,6 +142,32 @@ fn the_nightly_runs_on_a_real_slurm_cluster_survives_a_killed_shard_and_equals_t
         partial.join("results/network/summary.md").exists() && partial.join("summary/lauf/summary.md").exists(),
         "{log}"
     );
+    // A step that fails outright stops the chain: its dependants are cancelled, and the
+    // night ends with 1 naming the job.
+    let broken = dir.join("torpa-1");
+    std::fs::write(
+        &broken,
+        format!("#!/bin/sh\ncase \" $* \" in *\" batch \"*) exit 1;; esac\nexec \"{torpa}\" \"$@\"\n"),
+    )
+    .unwrap();
+    Command::new("chmod").arg("755").arg(&broken).status().unwrap();
+    let failed = dir.join("failed");
+    std::fs::create_dir_all(&failed).unwrap();
+    let o = Command::new("bash")
+        .arg(root().join("deploy/nightly-slurm.sh"))
+        .env("SLURM_CONF", &cluster.conf)
+        .envs([("REGION", "lauf"), ("SHARDS", "2"), ("WAIT", "1")])
+        .env("DATA", &failed)
+        .env("REGIONS", root().join("config/regions"))
+        .env("TORPA", &broken)
+        .env("MIRROR", &data)
+        .current_dir(&failed)
+        .output()
+        .unwrap();
+    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(1), "{log}");
+    assert!(log.contains("torpa-optimise"), "{log}");
+    assert!(!failed.join("results/network").exists() && !failed.join("summary").exists(), "{log}");
     drop(cluster);
     std::fs::remove_dir_all(dir).unwrap();
 }
