@@ -111,32 +111,14 @@ fn the_nightly_runs_on_a_real_slurm_cluster_survives_a_killed_shard_and_equals_t
     }
     // Exit 3 (data failures, recorded) keeps its meaning: a step that ends with it lets the
     // chain go on, and the night ends with 3. A torpa whose batch shards say 3 after their work:
-    let wrapper = dir.join("torpa-3");
-    std::fs::write(
-        &wrapper,
-        format!(
-            "#!/bin/sh\n\"{torpa}\" \"$@\"; rc=$?\ncase \" $* \" in *\" batch \"*) [ $rc = 0 ] && exit 3;; esac\nexit $rc\n"
-        ),
-    )
-    .unwrap();
-    Command::new("chmod").arg("755").arg(&wrapper).status().unwrap();
-    // The chain as an operator runs it (make's own exit is 2 for any failed recipe: it
-    // prints the step's "Error 3").
-    let partial = dir.join("partial");
-    std::fs::create_dir_all(&partial).unwrap();
-    let o = Command::new("bash")
-        .arg(root().join("deploy/nightly-slurm.sh"))
-        .env("SLURM_CONF", &cluster.conf)
-        .envs([("REGION", "lauf"), ("SHARDS", "2"), ("WAIT", "1"), ("FLAGS", "--population 16 --generations 2")])
-        .env("DATA", &partial)
-        .env("REGIONS", root().join("config/regions"))
-        .env("TORPA", &wrapper)
-        .env("MIRROR", &data)
-        .current_dir(&partial)
-        .output()
-        .unwrap();
-    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    assert_eq!(o.status.code(), Some(3), "{log}");
+    let (code, log, partial) = night_with(
+        &cluster,
+        &dir,
+        &data,
+        "partial",
+        &format!("\"{torpa}\" \"$@\"; rc=$?\ncase \" $* \" in *\" batch \"*) [ $rc = 0 ] && exit 3;; esac\nexit $rc"),
+    );
+    assert_eq!(code, Some(3), "{log}");
     assert!(log.contains("some steps recorded data failures"), "{log}");
     assert!(
         partial.join("results/network/summary.md").exists() && partial.join("summary/lauf/summary.md").exists(),
@@ -144,30 +126,39 @@ fn the_nightly_runs_on_a_real_slurm_cluster_survives_a_killed_shard_and_equals_t
     );
     // A step that fails outright stops the chain: its dependants are cancelled, and the
     // night ends with 1 naming the job.
-    let broken = dir.join("torpa-1");
-    std::fs::write(
-        &broken,
-        format!("#!/bin/sh\ncase \" $* \" in *\" batch \"*) exit 1;; esac\nexec \"{torpa}\" \"$@\"\n"),
-    )
-    .unwrap();
-    Command::new("chmod").arg("755").arg(&broken).status().unwrap();
-    let failed = dir.join("failed");
-    std::fs::create_dir_all(&failed).unwrap();
-    let o = Command::new("bash")
-        .arg(root().join("deploy/nightly-slurm.sh"))
-        .env("SLURM_CONF", &cluster.conf)
-        .envs([("REGION", "lauf"), ("SHARDS", "2"), ("WAIT", "1")])
-        .env("DATA", &failed)
-        .env("REGIONS", root().join("config/regions"))
-        .env("TORPA", &broken)
-        .env("MIRROR", &data)
-        .current_dir(&failed)
-        .output()
-        .unwrap();
-    let log = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    assert_eq!(o.status.code(), Some(1), "{log}");
+    let (code, log, failed) = night_with(
+        &cluster,
+        &dir,
+        &data,
+        "failed",
+        &format!("case \" $* \" in *\" batch \"*) exit 1;; esac\nexec \"{torpa}\" \"$@\""),
+    );
+    assert_eq!(code, Some(1), "{log}");
     assert!(log.contains("torpa-optimise"), "{log}");
     assert!(!failed.join("results/network").exists() && !failed.join("summary").exists(), "{log}");
     drop(cluster);
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The lauf night as an operator runs it (`deploy/nightly-slurm.sh`, 2 shards, WAIT=1; make's
+/// own exit would be 2 for any failed recipe), with torpa behind the shell `wrapper`, in
+/// `dir/name`: the script's exit code, its output, and its data folder.
+fn night_with(cluster: &Cluster, dir: &Path, data: &Path, name: &str, wrapper: &str) -> (Option<i32>, String, PathBuf) {
+    let torpa = dir.join(format!("torpa-{name}"));
+    std::fs::write(&torpa, format!("#!/bin/sh\n{wrapper}\n")).unwrap();
+    Command::new("chmod").arg("755").arg(&torpa).status().unwrap();
+    let out = dir.join(name);
+    std::fs::create_dir_all(&out).unwrap();
+    let o = Command::new("bash")
+        .arg(root().join("deploy/nightly-slurm.sh"))
+        .env("SLURM_CONF", &cluster.conf)
+        .envs([("REGION", "lauf"), ("SHARDS", "2"), ("WAIT", "1"), ("FLAGS", "--population 16 --generations 2")])
+        .env("DATA", &out)
+        .env("REGIONS", root().join("config/regions"))
+        .env("TORPA", &torpa)
+        .env("MIRROR", data)
+        .current_dir(&out)
+        .output()
+        .unwrap();
+    (o.status.code(), format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)), out)
 }

@@ -40,6 +40,16 @@ fn fleet_architectures(catalog: &ArchitectureCatalog) -> Vec<&str> {
     v
 }
 
+/// The design a row belongs to, the first column of the per-design tables.
+fn design_id<'a>(designs: impl Iterator<Item = &'a NetworkDesign>) -> Column {
+    Column::new("design".into(), designs.map(|d| d.id).collect::<Vec<_>>())
+}
+
+/// The fleet's architecture (an architecture's id, or `mixed`) of each row's design.
+fn fleet_architecture<'a>(designs: impl Iterator<Item = &'a NetworkDesign>, archs: &[&str]) -> anyhow::Result<Column> {
+    enum_column("fleet_architecture", designs.map(|d| d.fleet_architecture.as_str()).collect(), archs)
+}
+
 /// `designs`, `front` and `best` share one layout.
 pub fn designs_frame(
     designs: &[&NetworkDesign],
@@ -49,9 +59,9 @@ pub fn designs_frame(
     let n = designs.len();
     let archs = fleet_architectures(catalog);
     let mut cols = vec![
-        Column::new("design".into(), designs.iter().map(|d| d.id).collect::<Vec<_>>()),
+        design_id(designs.iter().copied()),
         enum_column("fleet", designs.iter().map(|d| d.fleet).collect(), &FLEETS)?,
-        enum_column("fleet_architecture", designs.iter().map(|d| d.fleet_architecture.as_str()).collect(), &archs)?,
+        fleet_architecture(designs.iter().copied(), &archs)?,
         enum_column("step", designs.iter().map(|d| d.step).collect(), &STEPS)?,
     ];
     for (k, name) in SIZE_VARIABLES.iter().enumerate() {
@@ -128,12 +138,8 @@ pub fn lines_frame(
     };
     let shares: Vec<(f64, Vec<String>, Vec<String>)> = rows.iter().map(|(d, l, _, _)| share(d, &line(*l).id)).collect();
     let mut cols = vec![
-        Column::new("design".into(), rows.iter().map(|r| r.0.id).collect::<Vec<_>>()),
-        enum_column(
-            "fleet_architecture",
-            rows.iter().map(|r| r.0.fleet_architecture.as_str()).collect(),
-            &fleet_archs,
-        )?,
+        design_id(rows.iter().map(|r| r.0)),
+        fleet_architecture(rows.iter().map(|r| r.0), &fleet_archs)?,
         Column::new("track".into(), rows.iter().map(|r| line(r.1).id.as_str()).collect::<Vec<_>>()),
         Column::new("name".into(), rows.iter().map(|r| line(r.1).name.as_str()).collect::<Vec<_>>()),
         enum_column(
@@ -207,12 +213,8 @@ pub fn chargers_frame(designs: &[&NetworkDesign], catalog: &ArchitectureCatalog)
     let rows: Vec<_> = designs.iter().flat_map(|d| d.totals.chargers.iter().map(move |c| (*d, c))).collect();
     let fleet_archs = fleet_architectures(catalog);
     let cols = vec![
-        Column::new("design".into(), rows.iter().map(|r| r.0.id).collect::<Vec<_>>()),
-        enum_column(
-            "fleet_architecture",
-            rows.iter().map(|r| r.0.fleet_architecture.as_str()).collect(),
-            &fleet_archs,
-        )?,
+        design_id(rows.iter().map(|r| r.0)),
+        fleet_architecture(rows.iter().map(|r| r.0), &fleet_archs)?,
         Column::new("station".into(), rows.iter().map(|r| r.1.station.as_str()).collect::<Vec<_>>()),
         Column::new("name".into(), rows.iter().map(|r| r.1.name.as_str()).collect::<Vec<_>>()),
         Column::new("lon".into(), rows.iter().map(|r| r.1.lon).collect::<Vec<_>>()),
@@ -232,12 +234,8 @@ pub fn islands_frame(designs: &[&NetworkDesign], catalog: &ArchitectureCatalog) 
     let rows: Vec<_> = designs.iter().flat_map(|d| d.totals.islands.iter().map(move |i| (*d, i))).collect();
     let fleet_archs = fleet_architectures(catalog);
     let cols = vec![
-        Column::new("design".into(), rows.iter().map(|r| r.0.id).collect::<Vec<_>>()),
-        enum_column(
-            "fleet_architecture",
-            rows.iter().map(|r| r.0.fleet_architecture.as_str()).collect(),
-            &fleet_archs,
-        )?,
+        design_id(rows.iter().map(|r| r.0)),
+        fleet_architecture(rows.iter().map(|r| r.0), &fleet_archs)?,
         Column::new("section".into(), rows.iter().map(|r| r.1.section.as_str()).collect::<Vec<_>>()),
         Column::new("from".into(), rows.iter().map(|r| r.1.from.as_str()).collect::<Vec<_>>()),
         Column::new("to".into(), rows.iter().map(|r| r.1.to.as_str()).collect::<Vec<_>>()),
