@@ -8,13 +8,25 @@
 //! `large_string`, dictionaries of them for enums), and each file says which torpa table
 //! schema it follows (`torpa:schema`), so that a folder of an older schema is recognised.
 
-use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetWriter, SchemaExt};
+use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetCompression, ParquetWriter, SchemaExt};
 
 /// The version of torpa's table layouts; raised whenever a table's columns change meaning.
 pub const SCHEMA_VERSION: &str = "5";
 
-/// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`].
+/// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`]; zstd at
+/// its default level (3).
 pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
+    encode_with(df, table, ParquetCompression::Zstd(None))
+}
+
+/// [`encode`] with zstd at level 1: for a run's time series, written at every `simulate`,
+/// where level 3's extra 2.5 % smaller file cost ≈ 1 ms of the command's ≈ 25.
+pub fn encode_fast(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
+    let level = polars_parquet::arrow::write::ZstdLevel::try_new(1).map_err(|e| anyhow::anyhow!("zstd level: {e}"))?;
+    encode_with(df, table, ParquetCompression::Zstd(Some(level)))
+}
+
+fn encode_with(df: &mut DataFrame, table: &str, compression: ParquetCompression) -> anyhow::Result<Vec<u8>> {
     let arrow = df.schema().to_arrow(CompatLevel::oldest());
     let schema = polars_parquet::arrow::write::schema_to_metadata_key(&arrow);
     let metadata = KeyValueMetadata::from_static(vec![
@@ -29,6 +41,7 @@ pub fn encode(df: &mut DataFrame, table: &str) -> anyhow::Result<Vec<u8>> {
     const ROW_GROUP: usize = 512 * 512;
     let row_group = (1..=ROW_GROUP).contains(&df.height()).then_some(df.height());
     ParquetWriter::new(&mut bytes)
+        .with_compression(compression)
         .with_row_group_size(row_group)
         .with_key_value_metadata(Some(metadata))
         .finish(df)

@@ -58,7 +58,7 @@ pub fn parquet_bytes(s: &Timeseries) -> anyhow::Result<Vec<u8>> {
     columns.push(crate::output::parquet::enum_column("state", states, &STATES)?);
     columns.push(Column::new("section".into(), s.section.clone()));
     let mut df = anyhow::Context::context(DataFrame::new(s.len(), columns), "building the time-series table")?;
-    crate::output::parquet::encode(&mut df, "timeseries")
+    crate::output::parquet::encode_fast(&mut df, "timeseries")
 }
 
 /// A float with its decimal point ("5.0", "0.25", "1e-7"): the shortest text that reads back
