@@ -30,6 +30,10 @@ pub struct Candidate {
     pub sizes: [Option<f64>; N_SIZES],
     /// Which lines' own best it is (empty for the envelope of them).
     pub from_lines: Vec<String>,
+    /// Offered to every line (one of the spread and the envelope), or only to the lines it is
+    /// the own best of: so that with a fleet per line each line keeps its own optimum however
+    /// many lines the network has, and a single type is still chosen among a few.
+    pub network_wide: bool,
 }
 
 impl Candidate {
@@ -37,18 +41,24 @@ impl Candidate {
         Design { architecture: self.architecture, sizes: self.sizes }
     }
     fn key(&self) -> String {
-        format!("{}:{:?}", self.architecture, self.sizes)
+        format!("{}:{:?}:{}", self.architecture, self.sizes, self.network_wide)
+    }
+
+    /// Whether `line` runs this candidate in its columns.
+    pub fn offered_to(&self, line: &str) -> bool {
+        self.network_wide || self.from_lines.iter().any(|l| l == line)
     }
 }
 
 /// Candidates from each line's best design per architecture (`best/`): per
-/// architecture the distinct ones (the charging power zeroed — chargers are the network's),
-/// at most [`MAX_CANDIDATES`] spread over their order, and the component-wise largest, which
-/// a single fleet type needs to serve every line. In architecture, then size order.
-pub fn candidates(best: &[(String, Design)], inputs: &Inputs) -> Vec<Candidate> {
+/// architecture the distinct ones (the charging power zeroed — chargers are the network's).
+/// At most [`MAX_CANDIDATES`] of them, spread over their order, and the component-wise
+/// largest (which a single fleet type needs to serve every line) are offered to every line;
+/// the rest only to their own lines. In architecture order, the network-wide ones first.
+pub fn candidates(best: &[(String, Design)], n_architectures: usize) -> Vec<Candidate> {
     let charging = SIZE_VARIABLES.iter().position(|v| *v == "stationary_charging_kw");
     let mut out = Vec::new();
-    for a in 0..inputs.catalog.architectures.len() {
+    for a in 0..n_architectures {
         let mut own: Vec<Candidate> = Vec::new();
         for (line, d) in best.iter().filter(|(_, d)| d.architecture == a) {
             let mut sizes = d.sizes;
@@ -59,7 +69,9 @@ pub fn candidates(best: &[(String, Design)], inputs: &Inputs) -> Vec<Candidate> 
             }
             match own.iter_mut().find(|c| c.sizes == sizes) {
                 Some(c) => c.from_lines.push(line.clone()),
-                None => own.push(Candidate { architecture: a, sizes, from_lines: vec![line.clone()] }),
+                None => {
+                    own.push(Candidate { architecture: a, sizes, from_lines: vec![line.clone()], network_wide: false })
+                }
             }
         }
         if own.is_empty() {
@@ -75,16 +87,21 @@ pub fn candidates(best: &[(String, Design)], inputs: &Inputs) -> Vec<Candidate> 
                 };
             }
         }
-        let mut picked: Vec<Candidate> = if own.len() < MAX_CANDIDATES {
-            own
+        let spread: Vec<usize> = if own.len() < MAX_CANDIDATES {
+            (0..own.len()).collect()
         } else {
             let n = MAX_CANDIDATES - 1;
-            (0..n).map(|i| own[i * (own.len() - 1) / (n - 1)].clone()).collect()
+            (0..n).map(|i| i * (own.len() - 1) / (n - 1)).collect()
         };
+        for &i in &spread {
+            own[i].network_wide = true;
+        }
+        let (mut picked, rest): (Vec<Candidate>, Vec<Candidate>) = own.into_iter().partition(|c| c.network_wide);
         if !picked.iter().any(|c| c.sizes == envelope) {
-            picked.push(Candidate { architecture: a, sizes: envelope, from_lines: Vec::new() });
+            picked.push(Candidate { architecture: a, sizes: envelope, from_lines: Vec::new(), network_wide: true });
         }
         out.extend(picked);
+        out.extend(rest);
     }
     out
 }
@@ -128,7 +145,7 @@ pub fn evaluate_line(line: &Line, candidates: &[Candidate], inputs: &Inputs, sup
     let plain = space(line.track.clone());
     let island = line.island.as_ref().map(|site| space(with_island(&line.track, site, supply_kw)));
     let mut jobs: Vec<(usize, bool)> = Vec::new();
-    for (i, c) in candidates.iter().enumerate() {
+    for (i, c) in candidates.iter().enumerate().filter(|(_, c)| c.offered_to(&line.id)) {
         jobs.push((i, false));
         if island.is_some() && inputs.catalog.architectures[c.architecture].has("overhead_line") {
             jobs.push((i, true));
@@ -170,9 +187,9 @@ pub fn evaluate_line(line: &Line, candidates: &[Candidate], inputs: &Inputs, sup
 }
 
 /// The fingerprint of a line's columns: the track, the settings, the line's service and the
-/// candidates (which come from every line's best).
+/// candidates (which come from every line's best), each with whether this line runs it.
 pub fn fingerprint(line: &Line, candidates: &[Candidate], inputs: &Inputs, supply_kw: f64) -> String {
-    let keys: Vec<String> = candidates.iter().map(Candidate::key).collect();
+    let keys: Vec<String> = candidates.iter().map(|c| format!("{}:{}", c.key(), c.offered_to(&line.id))).collect();
     let service = format!("{:?}/{supply_kw}", line.service);
     crate::optimize::fingerprint(&[
         &line.bytes,
@@ -308,4 +325,44 @@ pub fn read(out: &Path, region: &str, line: &Line, hash: &str) -> Option<Vec<Eva
             })
             .collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_line_keeps_its_own_best_and_a_few_are_offered_to_all() {
+        // Twelve lines, each with its own battery size (architecture 1), one diesel shared
+        // by all (architecture 0): the diesel is one candidate for every line; of the twelve
+        // batteries, MAX_CANDIDATES − 1 spread ones and their envelope go to every line, and
+        // each line still runs its own.
+        let mut sizes = [None; N_SIZES];
+        sizes[0] = Some(500.0);
+        let mut best: Vec<(String, Design)> =
+            (0..12).map(|l| (format!("line-{l}"), Design { architecture: 0, sizes })).collect();
+        for l in 0..12 {
+            let mut s = [None; N_SIZES];
+            // Battery up, a second size down: their envelope is no line's own design.
+            s[1] = Some(100.0 + 10.0 * l as f64);
+            s[2] = Some(50.0 - 2.0 * l as f64);
+            best.push((format!("line-{l}"), Design { architecture: 1, sizes: s }));
+        }
+        let c = candidates(&best, 2);
+        let diesel: Vec<&Candidate> = c.iter().filter(|c| c.architecture == 0).collect();
+        assert_eq!(diesel.len(), 1);
+        assert!(diesel[0].network_wide && diesel[0].from_lines.len() == 12);
+        let wide = c.iter().filter(|c| c.architecture == 1 && c.network_wide).count();
+        assert_eq!(wide, MAX_CANDIDATES, "the spread ones and the envelope");
+        let envelope = c.iter().find(|c| c.architecture == 1 && c.from_lines.is_empty()).unwrap();
+        assert_eq!((envelope.sizes[1], envelope.sizes[2]), (Some(210.0), Some(50.0)), "the largest of each");
+        for l in 0..12 {
+            let line = format!("line-{l}");
+            let own = c.iter().filter(|c| c.architecture == 1 && c.from_lines.contains(&line)).count();
+            assert_eq!(own, 1, "{line} runs its own battery");
+            let offered = c.iter().filter(|c| c.architecture == 1 && c.offered_to(&line)).count();
+            assert!(offered == MAX_CANDIDATES || offered == MAX_CANDIDATES + 1, "{line}: {offered}");
+        }
+        assert_eq!(c.iter().filter(|c| c.architecture == 1).count(), 12 + 1, "each battery once, and the envelope");
+    }
 }

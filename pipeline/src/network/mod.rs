@@ -164,7 +164,7 @@ pub fn run(args: &NetworkArgs) -> anyhow::Result<()> {
     if lines.is_empty() {
         bail!("--tracks {}: no line to decide on (no track that reads and optimises)", args.tracks.display());
     }
-    let candidates = columns::candidates(&best, &inputs);
+    let candidates = columns::candidates(&best, inputs.catalog.architectures.len());
     tracing::info!(region = %region, lines = lines.len(), candidates = candidates.len(), "network");
     // The columns: this shard's, or every line's that is not written yet.
     let hashes: Vec<String> =
@@ -234,7 +234,8 @@ fn search(problem: &Problem, candidates: &[Candidate], inputs: &Inputs) -> Vec<N
     let n_arch = inputs.catalog.architectures.len();
     // (fleet, fleet architecture, candidate, which columns' candidates are allowed)
     let mut fleets: Vec<FleetChoice> = Vec::new();
-    for (c, cand) in candidates.iter().enumerate() {
+    // One type for every line: among the candidates every line runs.
+    for (c, cand) in candidates.iter().enumerate().filter(|(_, c)| c.network_wide) {
         fleets.push((
             "single",
             inputs.catalog.architectures[cand.architecture].id.clone(),
