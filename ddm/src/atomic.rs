@@ -140,11 +140,11 @@ impl Staged {
 
     /// Write `bytes` for `path` to a temporary file, flushed.
     pub fn add(&mut self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-        std::fs::create_dir_all(&self.tmp_dir)?;
-        let tmp = temporary(&self.tmp_dir, path);
-        write_temporary(&tmp, bytes)?;
-        self.files.push((tmp, path.to_path_buf()));
-        Ok(())
+        let slot = self.reserve(path)?;
+        // A file that could not be written takes no place in the set.
+        slot.write(bytes).inspect_err(|_| {
+            self.files.pop();
+        })
     }
 
     /// Take `path`'s place in the set now (its rename comes in this order) and give the
@@ -155,7 +155,7 @@ impl Staged {
         std::fs::create_dir_all(&self.tmp_dir)?;
         let tmp = temporary(&self.tmp_dir, path);
         self.files.push((tmp.clone(), path.to_path_buf()));
-        Ok(Slot { tmp })
+        Ok(Slot { tmp, path: path.to_path_buf() })
     }
 
     /// Rename every file into place. A folder a file needs that is not there yet is never
@@ -244,9 +244,15 @@ fn remove_empty_parents(path: &Path, root: &Path) {
 #[derive(Debug)]
 pub struct Slot {
     tmp: PathBuf,
+    path: PathBuf,
 }
 
 impl Slot {
+    /// The file's final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Write `bytes` to the temporary, flushed (as [`Staged::add`]).
     pub fn write(&self, bytes: &[u8]) -> std::io::Result<()> {
         write_temporary(&self.tmp, bytes)

@@ -127,15 +127,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let series = result.series.as_ref().expect("recorded");
         // Encoded and flushed to the disk side by side (most of a run's time is in its
         // writers); renamed in this order, the summary last.
-        let slot = |staged: &mut ddm::atomic::Staged, name: &str| {
-            let path = args.out.join(name);
-            staged.reserve(&path).map(|s| (s, path))
-        };
-        let parquet = slot(&mut staged, "timeseries.parquet")?;
-        let csv = slot(&mut staged, "timeseries.csv")?;
-        let svg = slot(&mut staged, "profile.svg")?;
-        let write = |(slot, path): &(ddm::atomic::Slot, std::path::PathBuf), bytes: &[u8]| {
-            slot.write(bytes).with_context(|| format!("writing {}", path.display()))
+        let parquet = staged.reserve(&args.out.join("timeseries.parquet"))?;
+        let csv = staged.reserve(&args.out.join("timeseries.csv"))?;
+        let svg = staged.reserve(&args.out.join("profile.svg"))?;
+        let write = |slot: &ddm::atomic::Slot, bytes: &[u8]| {
+            slot.write(bytes).with_context(|| format!("writing {}", slot.path().display()))
         };
         std::thread::scope(|scope| {
             let parquet = scope.spawn(|| write(&parquet, &output::timeseries::parquet_bytes(series)?));
