@@ -36,27 +36,28 @@ impl Default for RouteRules {
 /// One directed piece of track between two consecutive way nodes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
-    pub to: usize,
-    pub length_m: f64,
+    pub to: u32,
     /// Index of the way in `RailNetwork::ways`.
-    pub way: usize,
+    pub way: u32,
+    pub length_m: f64,
     /// Along the way's node order (`:forward` tags apply), or against it (`:backward`).
     pub forward: bool,
 }
 
+/// The rail network as a graph of way nodes, stored compactly (a country's has millions of
+/// nodes): the directed edges in one array, grouped by their tail node (`out_start[a] ..
+/// out_start[a + 1]` are node `a`'s), each edge's index its identity as a router state.
 #[derive(Debug, Clone)]
 pub struct TrackGraph {
     /// OSM node id of each graph node.
     pub osm_ids: Vec<i64>,
     pub coords: Vec<(f64, f64)>,
-    pub out: Vec<Vec<Edge>>,
     /// Reversal allowed at this node.
     pub can_reverse: Vec<bool>,
-    index: HashMap<i64, usize>,
-    /// Every directed edge as (tail, edge), and per node the indices of its outgoing ones:
-    /// the states of the router, built once with the graph.
-    directed: Vec<(usize, Edge)>,
-    directed_out: Vec<Vec<usize>>,
+    out_start: Vec<u32>,
+    edges: Vec<Edge>,
+    /// The tail node of each edge.
+    tails: Vec<u32>,
     /// The nodes in an R-tree, for nearest-node queries.
     nodes: PointIndex,
 }
@@ -129,70 +130,93 @@ fn angle_between(b1: f64, b2: f64) -> f64 {
 
 impl TrackGraph {
     pub fn new(net: &RailNetwork, rules: &RouteRules) -> TrackGraph {
-        let mut g = TrackGraph {
-            osm_ids: vec![],
-            coords: vec![],
-            out: vec![],
-            can_reverse: vec![],
-            index: HashMap::new(),
-            directed: vec![],
-            directed_out: vec![],
-            nodes: PointIndex::new([]),
-        };
-        let id_of = |g: &mut TrackGraph, osm: i64| -> Option<usize> {
-            if let Some(&i) = g.index.get(&osm) {
-                return Some(i);
+        // The nodes, numbered in order of first use along the ways. Clipped extracts: a way is
+        // cut where its nodes leave the covered area (no coordinates).
+        let mut index: HashMap<i64, u32> = HashMap::new();
+        let (mut osm_ids, mut coords) = (Vec::new(), Vec::new());
+        let mut ids: Vec<Vec<Option<u32>>> = Vec::with_capacity(net.ways.len());
+        for way in &net.ways {
+            let of_way = way.nodes.iter().map(|&osm| {
+                if let Some(&i) = index.get(&osm) {
+                    return Some(i);
+                }
+                let c = *net.nodes.get(&osm)?;
+                let i = u32::try_from(osm_ids.len()).expect("a track graph of fewer than 2³² nodes");
+                osm_ids.push(osm);
+                coords.push(c);
+                index.insert(osm, i);
+                Some(i)
+            });
+            ids.push(of_way.collect());
+        }
+        drop(index);
+        // Each pair of consecutive nodes gives an edge each way, in the order of the ways: count
+        // them per tail node, then place them (same order within a node).
+        fn pairs(ids: &[Option<u32>]) -> impl Iterator<Item = (u32, u32)> + '_ {
+            ids.windows(2).filter_map(|p| match (p[0], p[1]) {
+                (Some(a), Some(b)) if a != b => Some((a, b)),
+                _ => None,
+            })
+        }
+        let n = osm_ids.len();
+        let mut degree = vec![0u32; n + 1];
+        for of_way in &ids {
+            for (a, b) in pairs(of_way) {
+                degree[a as usize] += 1;
+                degree[b as usize] += 1;
             }
-            let c = *net.nodes.get(&osm)?;
-            let i = g.osm_ids.len();
-            g.osm_ids.push(osm);
-            g.coords.push(c);
-            g.out.push(vec![]);
-            g.can_reverse.push(false);
-            g.index.insert(osm, i);
-            Some(i)
-        };
-        for (w, way) in net.ways.iter().enumerate() {
-            // Clipped extracts: a way is cut where its nodes leave the covered area.
-            let ids: Vec<Option<usize>> = way.nodes.iter().map(|&n| id_of(&mut g, n)).collect();
-            for pair in ids.windows(2) {
-                if let (Some(a), Some(b)) = (pair[0], pair[1])
-                    && a != b
-                {
-                    let len = distance_m(g.coords[a], g.coords[b]);
-                    g.out[a].push(Edge { to: b, length_m: len, way: w, forward: true });
-                    g.out[b].push(Edge { to: a, length_m: len, way: w, forward: false });
+        }
+        let mut out_start = Vec::with_capacity(n + 1);
+        let mut total = 0u32;
+        for d in &degree[..n] {
+            out_start.push(total);
+            total = total.checked_add(*d).expect("a track graph of fewer than 2³² directed edges");
+        }
+        out_start.push(total);
+        let mut cursor = degree;
+        cursor[..n].copy_from_slice(&out_start[..n]);
+        let unset = Edge { to: 0, way: 0, length_m: 0.0, forward: false };
+        let (mut edges, mut tails) = (vec![unset; total as usize], vec![0u32; total as usize]);
+        for (w, of_way) in ids.iter().enumerate() {
+            let way = u32::try_from(w).expect("fewer than 2³² ways");
+            for (a, b) in pairs(of_way) {
+                let length_m = distance_m(coords[a as usize], coords[b as usize]);
+                for (tail, to, forward) in [(a, b, true), (b, a, false)] {
+                    let at = &mut cursor[tail as usize];
+                    edges[*at as usize] = Edge { to, way, length_m, forward };
+                    tails[*at as usize] = tail;
+                    *at += 1;
                 }
             }
         }
-        g.nodes = PointIndex::new(g.coords.iter().copied());
-        let stations: Vec<(f64, f64)> = net
-            .stops
-            .iter()
-            .filter(|s| s.kind == "station" || s.kind == "halt")
-            .map(|s| (s.lat_deg, s.lon_deg))
-            .collect();
-        for i in 0..g.osm_ids.len() {
-            g.can_reverse[i] = g.out[i].len() == 1; // end of track
+        drop(ids);
+        let nodes = PointIndex::new(coords.iter().copied());
+        let mut g = TrackGraph { osm_ids, coords, can_reverse: vec![false; n], out_start, edges, tails, nodes };
+        for i in 0..n {
+            g.can_reverse[i] = g.out(i).len() == 1; // end of track
         }
+        let stations = net.stops.iter().filter(|s| s.kind == "station" || s.kind == "halt");
         for s in stations {
-            for (i, _) in g.within(s, rules.reversal_radius_m) {
+            for (i, _) in g.within((s.lat_deg, s.lon_deg), rules.reversal_radius_m) {
                 g.can_reverse[i] = true;
-            }
-        }
-        g.directed_out = vec![Vec::new(); g.out.len()];
-        for (a, list) in g.out.iter().enumerate() {
-            for e in list {
-                g.directed_out[a].push(g.directed.len());
-                g.directed.push((a, *e));
             }
         }
         g
     }
 
-    #[allow(dead_code)] // by OSM id; the tracks command matches stops by position
+    /// The edges leaving node `a`.
+    pub fn out(&self, a: usize) -> &[Edge] {
+        &self.edges[self.out_start[a] as usize..self.out_start[a + 1] as usize]
+    }
+
+    /// The router states (edge indices) leaving node `a`.
+    fn out_ids(&self, a: usize) -> std::ops::Range<usize> {
+        self.out_start[a] as usize..self.out_start[a + 1] as usize
+    }
+
+    #[cfg(test)] // by OSM id; the tracks command matches stops by position
     pub fn node(&self, osm_id: i64) -> Option<usize> {
-        self.index.get(&osm_id).copied()
+        self.osm_ids.iter().position(|&i| i == osm_id)
     }
 
     /// Every node within `radius_m` of `point`, with its distance, nearest first.
@@ -214,7 +238,7 @@ impl TrackGraph {
         for (i, d) in self.within(point, radius_m) {
             // A node is new if one of its ways has no candidate yet.
             let mut new = false;
-            for e in &self.out[i] {
+            for e in self.out(i) {
                 new |= seen_ways.insert(e.way);
             }
             if new {
@@ -232,10 +256,10 @@ impl TrackGraph {
     fn probe(&self, from: usize, next: usize, way: usize, probe_m: f64) -> (f64, f64) {
         let (mut prev, mut cur, mut travelled) = (from, next, distance_m(self.coords[from], self.coords[next]));
         while travelled < probe_m {
-            let Some(e) = self.out[cur].iter().find(|e| e.way == way && e.to != prev) else { break };
+            let Some(e) = self.out(cur).iter().find(|e| e.way as usize == way && e.to as usize != prev) else { break };
             travelled += e.length_m;
             prev = cur;
-            cur = e.to;
+            cur = e.to as usize;
         }
         self.coords[cur]
     }
@@ -285,7 +309,7 @@ impl TrackGraph {
         }
         SCRATCH.with(|s| {
             let mut s = s.borrow_mut();
-            s.prepare(self.directed.len());
+            s.prepare(self.edges.len());
             let found = self.search(from, targets, rules, max_cost_m, &mut s);
             s.reset();
             found
@@ -326,12 +350,12 @@ impl TrackGraph {
             })
             .collect();
         let mut left = found.iter().filter(|f| f.is_none()).count();
-        let (edges, out_ids) = (&self.directed, &self.directed_out);
+        let edges = &self.edges;
         let mut heap = BinaryHeap::new();
         if left > 0 {
-            for &id in &out_ids[from] {
-                s.set(id, edges[id].1.length_m, None);
-                heap.push(Item(edges[id].1.length_m, id));
+            for id in self.out_ids(from) {
+                s.set(id, edges[id].length_m, None);
+                heap.push(Item(edges[id].length_m, id));
             }
         }
         while let Some(Item(d, id)) = heap.pop() {
@@ -341,22 +365,23 @@ impl TrackGraph {
             if d > max_cost_m {
                 break;
             }
-            let (tail, e) = edges[id];
+            let (tail, e) = (self.tails[id] as usize, edges[id]);
+            let to = e.to as usize;
             for (k, &t) in targets.iter().enumerate() {
-                if t == e.to && found[k].is_none() {
+                if t == to && found[k].is_none() {
                     let mut chain = vec![id];
                     while let Some(p) = s.prev(*chain.last().expect("non-empty")) {
                         chain.push(p);
                     }
                     chain.reverse();
-                    let mut nodes = vec![edges[chain[0]].0];
+                    let mut nodes = vec![self.tails[chain[0]] as usize];
                     let (mut ways, mut forward) = (vec![None], vec![true]);
                     let mut length_m = 0.0;
                     for &c in &chain {
-                        nodes.push(edges[c].1.to);
-                        ways.push(Some(edges[c].1.way));
-                        forward.push(edges[c].1.forward);
-                        length_m += edges[c].1.length_m;
+                        nodes.push(edges[c].to as usize);
+                        ways.push(Some(edges[c].way as usize));
+                        forward.push(edges[c].forward);
+                        length_m += edges[c].length_m;
                     }
                     let reversals = nodes.windows(3).filter(|w| w[0] == w[2]).count();
                     found[k] = Some(Route { nodes, ways, forward, length_m, reversals });
@@ -366,12 +391,13 @@ impl TrackGraph {
             if left == 0 {
                 break;
             }
-            for &next in &out_ids[e.to] {
-                let f = edges[next].1;
-                if !self.turn_allowed(tail, e.to, e.way, f.to, f.way, rules) {
+            for next in self.out_ids(to) {
+                let f = edges[next];
+                let f_to = f.to as usize;
+                if !self.turn_allowed(tail, to, e.way as usize, f_to, f.way as usize, rules) {
                     continue;
                 }
-                let reversal = if f.to == tail { rules.reversal_cost_m } else { 0.0 };
+                let reversal = if f_to == tail { rules.reversal_cost_m } else { 0.0 };
                 let nd = d + f.length_m + reversal;
                 if nd < s.dist[next] {
                     s.set(next, nd, Some(id));

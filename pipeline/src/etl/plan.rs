@@ -433,9 +433,11 @@ pub fn plan_region(
     feeds: &[(String, GtfsRail)],
     m: &Matcher,
 ) -> (Vec<LinePlan>, Vec<String>) {
-    // An area that misses the extract is said once, not once for every line.
-    if !net.nodes.values().any(|&(lat, lon)| region.contains(lat, lon)) {
-        let (lats, lons): (Vec<f64>, Vec<f64>) = net.nodes.values().copied().unzip();
+    // An area that misses the extract is said once, not once for every line. (The graph's
+    // nodes are the rail nodes: the network's own coordinates are dropped once it is built.)
+    let rail_nodes = &m.graph.coords;
+    if !rail_nodes.iter().any(|&(lat, lon)| region.contains(lat, lon)) {
+        let (lats, lons): (Vec<f64>, Vec<f64>) = rail_nodes.iter().copied().unzip();
         let span = |v: &[f64]| {
             (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
         };
@@ -446,7 +448,7 @@ pub fn plan_region(
                 "the region's area {:?} (west, south, east, north) misses the OSM extract: none of its {} rail nodes \
                  lies inside (they span {w:.3}…{e:.3} E, {s:.3}…{n:.3} N); no line can be built",
                 region.bbox,
-                net.nodes.len()
+                rail_nodes.len()
             )],
         );
     }

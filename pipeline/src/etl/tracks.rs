@@ -199,7 +199,7 @@ pub fn build_region(
     };
 
     let filter = region.osm.filter();
-    let net = read_network(&osm_path, &filter).context("stage osm")?;
+    let mut net = read_network(&osm_path, &filter).context("stage osm")?;
     if net.ways.is_empty() {
         bail!(
             "stage osm: {} holds no rail ways (railway={} after the usage/service filters; {} seen before them): region {} has no rail to build tracks on",
@@ -257,6 +257,9 @@ pub fn build_region(
         turnaround_s: design.service.turnaround_s,
     };
     let graph = TrackGraph::new(&net, &rules);
+    // Every later stage finds a node's coordinates in the graph: a country's map of them is
+    // hundreds of MB.
+    net.nodes = Default::default();
     let matcher = Matcher::new(&net, &graph, db);
     let (plans, skipped) = plan_region(region, &net, &feeds, &matcher);
     // The reference train for minimum running times, read once.
