@@ -29,21 +29,42 @@ struct Tile {
     width: usize,
     height: usize,
     nodata: Option<f64>,
-    data: std::sync::OnceLock<Vec<f32>>,
+    data: std::sync::OnceLock<Pixels>,
+}
+
+/// A tile's pixels as its raster stores them where that is 16-bit integers (SRTM: half the
+/// memory of floats, 26 MB a 1″ tile), else as 32-bit floats. Either converts to f64 exactly.
+enum Pixels {
+    Int16(Vec<i16>),
+    Float32(Vec<f32>),
+}
+
+impl Pixels {
+    #[inline]
+    fn get(&self, i: usize) -> f64 {
+        match self {
+            Pixels::Int16(v) => f64::from(v[i]),
+            Pixels::Float32(v) => f64::from(v[i]),
+        }
+    }
 }
 
 impl Tile {
-    fn pixels(&self) -> anyhow::Result<&[f32]> {
+    fn pixels(&self) -> anyhow::Result<&Pixels> {
         if let Some(d) = self.data.get() {
             return Ok(d);
         }
         let ds = gdal::Dataset::open(&self.gdal_path).with_context(|| format!("dem: opening {}", self.name))?;
         let band = ds.rasterband(1).with_context(|| format!("dem: {}: no band 1", self.name))?;
         let (w, h) = (self.width, self.height);
-        let buf =
-            band.read_as::<f32>((0, 0), (w, h), (w, h), None).with_context(|| format!("dem: reading {}", self.name))?;
+        let reading = || format!("dem: reading {}", self.name);
+        let pixels = if band.band_type() == gdal::raster::GdalDataType::Int16 {
+            Pixels::Int16(band.read_as::<i16>((0, 0), (w, h), (w, h), None).with_context(reading)?.into_shape_and_vec().1)
+        } else {
+            Pixels::Float32(band.read_as::<f32>((0, 0), (w, h), (w, h), None).with_context(reading)?.into_shape_and_vec().1)
+        };
         // Two threads may read the same tile at once: the first stored wins, both are equal.
-        Ok(self.data.get_or_init(|| buf.data().to_vec()))
+        Ok(self.data.get_or_init(|| pixels))
     }
 }
 
@@ -194,7 +215,7 @@ impl Dem {
             let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
             let data = t.pixels()?;
             let v = |x: usize, y: usize| {
-                let z = f64::from(data[y * t.width + x]);
+                let z = data.get(y * t.width + x);
                 let void =
                     t.nodata.is_some_and(|nd| z == nd) || !(ELEVATION_RANGE_M.0..=ELEVATION_RANGE_M.1).contains(&z);
                 if void { None } else { Some(z) }
