@@ -1,14 +1,12 @@
 //! Geometry on the sphere for the ETL stages, on the crates made for it: distances, bearings
 //! and points along a path from `geo` (haversine on the GRS80 mean radius), the local plane a
-//! curve is fitted in from geo's distance and bearing (azimuthal equidistant), and an R-tree
-//! (`rstar`, the one geo builds on) for "what lies within r metres of here".
+//! curve is fitted in from geo's distance and bearing (azimuthal equidistant), and a grid index
+//! for "what lies within r metres of here".
 //!
 //! Positions are `(lat, lon)` in degrees throughout the ETL (the order OSM, GTFS and the
 //! station list use); geo's points are `(x = lon, y = lat)`, and the conversion lives here only.
 
 use geo::{Bearing, Distance, Haversine, InterpolatePoint, Point};
-use rstar::primitives::GeomWithData;
-use rstar::{AABB, RTree};
 
 /// A position: latitude and longitude, degrees.
 pub type LatLon = (f64, f64);
@@ -83,25 +81,61 @@ fn m_per_deg() -> f64 {
     Haversine.radius().to_radians()
 }
 
-/// Points indexed in an R-tree for radius and nearest look-ups, answered in metres: the tree
-/// holds (lon, lat), a query takes the latitude–longitude box around the circle and keeps
-/// what lies within the radius by great-circle distance.
+/// Points indexed for radius and nearest look-ups, answered in metres: a query takes the
+/// latitude–longitude box around the circle and keeps what lies within the radius by
+/// great-circle distance.
+///
+/// The index is a grid of [`CELL_DEG`] cells over the points, each cell's points contiguous in
+/// one array: 20 bytes a point with the point itself (an R-tree of the same points, `rstar`,
+/// took 88; a country's track graph has millions of nodes). A query visits the cells the box
+/// touches, a few for the radii the stages ask (150 m – 1 km).
 #[derive(Debug, Clone)]
 pub struct PointIndex {
-    tree: RTree<GeomWithData<[f64; 2], usize>>,
+    points: Vec<LatLon>,
+    /// The indices of the finite points, grouped by cell in key order, rising within a cell.
+    order: Vec<u32>,
+    /// Each occupied cell's key and the start of its points in `order`, by rising key; one
+    /// more entry (key `u64::MAX`) ends the last.
+    cells: Vec<(u64, u32)>,
+}
+
+/// The side of a grid cell, degrees [E: ≈ 220 m of latitude, so that a 150 m query touches
+/// a few cells and a cell of a busy station holds a few dozen track nodes].
+const CELL_DEG: f64 = 0.002;
+/// Cells along a circle of latitude: the key is row × COLUMNS + column.
+const COLUMNS: u64 = (360.0 / CELL_DEG) as u64 + 2;
+
+/// The row (latitude) and column (longitude) of the cell holding a position, clamped to the
+/// globe.
+fn cell_of(lat: f64, lon: f64) -> (u64, u64) {
+    let row = ((lat.clamp(-90.0, 90.0) + 90.0) / CELL_DEG).floor() as u64;
+    let col = ((lon.clamp(-180.0, 180.0) + 180.0) / CELL_DEG).floor() as u64;
+    (row, col.min(COLUMNS - 1))
 }
 
 impl PointIndex {
     /// Index `points`, each known by its position in the slice; points that are not finite
     /// are left out.
     pub fn new(points: impl IntoIterator<Item = LatLon>) -> PointIndex {
-        let items = points
-            .into_iter()
-            .enumerate()
-            .filter(|(_, p)| p.0.is_finite() && p.1.is_finite())
-            .map(|(i, p)| GeomWithData::new([p.1, p.0], i))
+        let points: Vec<LatLon> = points.into_iter().collect();
+        let key = |p: LatLon| {
+            let (row, col) = cell_of(p.0, p.1);
+            row * COLUMNS + col
+        };
+        let mut order: Vec<u32> = (0..points.len())
+            .filter(|&i| points[i].0.is_finite() && points[i].1.is_finite())
+            .map(|i| u32::try_from(i).expect("fewer than 2³² points"))
             .collect();
-        PointIndex { tree: RTree::bulk_load(items) }
+        order.sort_by_key(|&i| (key(points[i as usize]), i));
+        let mut cells: Vec<(u64, u32)> = Vec::new();
+        for (at, &i) in order.iter().enumerate() {
+            let k = key(points[i as usize]);
+            if cells.last().is_none_or(|&(last, _)| last != k) {
+                cells.push((k, at as u32));
+            }
+        }
+        cells.push((u64::MAX, order.len() as u32));
+        PointIndex { points, order, cells }
     }
 
     /// Every point within `radius_m` of `at`, with its distance, nearest first (ties by index).
@@ -113,13 +147,27 @@ impl PointIndex {
         let dlat = radius_m / m_per_deg() * 1.001 + 1e-9;
         let widest = (at.0.abs() + dlat).min(89.9).to_radians().cos();
         let dlon = (dlat / widest).min(180.0);
-        let bbox = AABB::from_corners([at.1 - dlon, at.0 - dlat], [at.1 + dlon, at.0 + dlat]);
-        let mut out: Vec<(usize, f64)> = self
-            .tree
-            .locate_in_envelope(bbox)
-            .map(|g| (g.data, distance_m(at, (g.geom()[1], g.geom()[0]))))
-            .filter(|&(_, d)| d <= radius_m)
-            .collect();
+        let (south, north, west, east) = (at.0 - dlat, at.0 + dlat, at.1 - dlon, at.1 + dlon);
+        let ((row0, col0), (row1, col1)) = (cell_of(south, west), cell_of(north, east));
+        let mut out: Vec<(usize, f64)> = Vec::new();
+        for row in row0..=row1 {
+            // The occupied cells of this row within the box: one run of `cells`.
+            let first = self.cells.partition_point(|&(k, _)| k < row * COLUMNS + col0);
+            let mut c = first;
+            while self.cells[c].0 <= row * COLUMNS + col1 {
+                let (from, to) = (self.cells[c].1 as usize, self.cells[c + 1].1 as usize);
+                for &i in &self.order[from..to] {
+                    let p = self.points[i as usize];
+                    if (south..=north).contains(&p.0) && (west..=east).contains(&p.1) {
+                        let d = distance_m(at, p);
+                        if d <= radius_m {
+                            out.push((i as usize, d));
+                        }
+                    }
+                }
+                c += 1;
+            }
+        }
         out.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
         out
     }

@@ -3,8 +3,8 @@
 //! - `region`: the region config (area, sources) → file names and URLs.
 //! - `fetch`: sources into a cache (ETag/Range/SHA-256), or from a mirror → local paths.
 //! - `osm`: rail ways, stops and train routes from a PBF extract → [`osm::RailNetwork`].
-//! - `geom`: distances, bearings, points along a path (`geo`), a local plane, an R-tree
-//!   (`rstar`) for radius look-ups: the geometry every stage below uses.
+//! - `geom`: distances, bearings, points along a path (`geo`), a local plane, a grid index
+//!   for radius look-ups: the geometry every stage below uses.
 //! - `graph`: the track graph with switch angles and reversals; routing → [`graph::Route`].
 //! - `gtfs`: rail routes, stop patterns, dwell and running times → [`gtfs::GtfsRail`].
 //! - `stations`: the DB station list and name/distance matching with scores.
