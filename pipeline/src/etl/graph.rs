@@ -7,7 +7,7 @@
 //! track (buffer stop). Routing is Dijkstra over (node, the node it came from).
 
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 
 use super::geom::{PointIndex, bearing_deg, distance_m};
 use super::osm::RailNetwork;
@@ -132,7 +132,7 @@ impl TrackGraph {
     pub fn new(net: &RailNetwork, rules: &RouteRules) -> TrackGraph {
         // The nodes, numbered in order of first use along the ways. Clipped extracts: a way is
         // cut where its nodes leave the covered area (no coordinates).
-        let mut index: HashMap<i64, u32> = HashMap::new();
+        let mut index: super::osm::IdMap<u32> = Default::default();
         let (mut osm_ids, mut coords) = (Vec::new(), Vec::new());
         let mut ids: Vec<Vec<Option<u32>>> = Vec::with_capacity(net.ways.len());
         for way in &net.ways {
@@ -417,7 +417,7 @@ mod tests {
     /// A Y junction: a line west–east with a branch leaving at node 2 towards the north-east,
     /// and a station far east on the branch.
     fn y_network() -> RailNetwork {
-        let mut nodes = HashMap::new();
+        let mut nodes = super::super::osm::IdMap::default();
         // Main line along the equator-ish latitude 49.0, 0.001° lon ≈ 73 m.
         for (id, lon) in [(1, 8.000), (2, 8.010), (3, 8.020)] {
             nodes.insert(id, (49.0, lon));

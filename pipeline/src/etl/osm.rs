@@ -1,5 +1,5 @@
 //! The OSM stage of track generation: rail ways, stations and train routes from an OSM
-//! extract into a [`RailNetwork`]: PBF decoded in parallel (osmpbf `par_map_reduce`), or OSM
+//! extract into a [`RailNetwork`]: PBF decoded in parallel (osmpbf blocks on rayon), or OSM
 //! XML (`.osm`, `.osm.gz`, `.osm.bz2`) streamed with quick-xml; the format is told by the
 //! file's first bytes.
 //!
@@ -13,7 +13,7 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::Path;
 
 use anyhow::Context;
-use osmpbf::{Element, ElementReader, RelMemberType};
+use osmpbf::{Element, RelMemberType};
 
 /// What to keep.
 #[derive(Debug, Clone)]
@@ -102,13 +102,18 @@ pub struct TrainRoute {
 }
 
 /// What the OSM stage hands to routing.
+/// Maps and sets keyed by OSM ids, hashed with foldhash rather than std's SipHash: ids are no
+/// adversary's choice, and an extract asks tens of millions of look-ups.
+pub type IdMap<V> = HashMap<i64, V, foldhash::fast::RandomState>;
+pub type IdSet = HashSet<i64, foldhash::fast::RandomState>;
+
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RailNetwork {
     pub ways: Vec<RailWay>,
     pub stops: Vec<Stop>,
     pub routes: Vec<TrainRoute>,
     /// Coordinates (lat, lon) of every node a kept way uses.
-    pub nodes: HashMap<i64, (f64, f64)>,
+    pub nodes: IdMap<(f64, f64)>,
     /// Rail ways seen before the usage/service filters.
     pub rail_ways_seen: usize,
     /// Way nodes without coordinates: the extract was clipped there (the ways are cut at
@@ -203,6 +208,8 @@ struct Pass1 {
     rail_ways_seen: usize,
     relations_seen: u64,
     elements: u64,
+    /// The ordinals of the PBF blocks that hold nodes (the second pass reads only those).
+    node_blocks: Vec<usize>,
 }
 
 impl Pass1 {
@@ -214,6 +221,7 @@ impl Pass1 {
         self.rail_ways_seen += o.rail_ways_seen;
         self.relations_seen += o.relations_seen;
         self.elements += o.elements;
+        self.node_blocks.extend(o.node_blocks);
         self
     }
 }
@@ -392,80 +400,114 @@ pub fn read_network(path: &Path, filter: &OsmFilter) -> anyhow::Result<RailNetwo
 
 /// What a reader hands back: the first pass, the wanted nodes' coordinates, and how many
 /// wanted nodes the extract lacks.
-type Read = (Pass1, HashMap<i64, (f64, f64)>, usize);
+type Read = (Pass1, IdMap<(f64, f64)>, usize);
 
-fn missing(wanted: &HashSet<i64>, nodes: &HashMap<i64, (f64, f64)>) -> usize {
+fn missing(wanted: &IdSet, nodes: &IdMap<(f64, f64)>) -> usize {
     wanted.iter().filter(|n| !nodes.contains_key(n)).count()
 }
 
+/// What the first pass keeps of one element of a PBF block: tags are copied into a map only
+/// for the elements that can matter (most nodes carry no `railway` / `public_transport` key,
+/// most ways are not railways).
+fn pass1_element(element: Element, keep: &Keep, out: &mut Pass1) {
+    let stop_key = |k: &str| k == "railway" || k == "public_transport";
+    out.elements += 1;
+    match element {
+        Element::Node(n) if n.tags().any(|(k, _)| stop_key(k)) => {
+            keep.node(out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
+        }
+        Element::DenseNode(n) if n.tags().any(|(k, _)| stop_key(k)) => {
+            keep.node(out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
+        }
+        Element::Way(w) if w.tags().any(|(k, v)| k == "railway" && keep.kinds.contains(v)) => {
+            keep.way(out, w.id(), w.refs().collect(), &tag_map(w.tags()))
+        }
+        Element::Relation(r) => {
+            out.relations_seen += 1;
+            if r.tags().any(|(k, v)| k == "route" && keep.filter.routes.iter().any(|x| x == v)) {
+                let members: Vec<(bool, bool, i64, String)> = r
+                    .members()
+                    .map(|m| {
+                        let role = m.role().unwrap_or("").to_string();
+                        (m.member_type == RelMemberType::Node, m.member_type == RelMemberType::Way, m.member_id, role)
+                    })
+                    .collect();
+                keep.relation(out, r.id(), &members, &tag_map(r.tags()))
+            }
+        }
+        _ => {}
+    }
+}
+
+/// Decode the blocks of a PBF file in parallel (rayon, as they are read), folding each block's
+/// elements into one value with `scan` (given the block's ordinal in the file), then the
+/// blocks' values with `merge` (in no fixed order: the caller sorts what order matters for).
+/// Blocks `decode` refuses are read past, not decoded.
+fn fold_blocks<T: Send>(
+    path: &Path,
+    decode: impl Fn(usize) -> bool + Sync,
+    scan: impl Fn(usize, &osmpbf::PrimitiveBlock, &mut T) + Sync,
+    merge: impl Fn(T, T) -> T + Sync,
+    empty: impl Fn() -> T + Sync,
+) -> anyhow::Result<T> {
+    use rayon::iter::{ParallelBridge, ParallelIterator};
+    let blobs = osmpbf::BlobReader::from_path(path).with_context(|| format!("osm: opening {}", path.display()))?;
+    let folded = blobs
+        .enumerate()
+        .filter(|(i, blob)| blob.is_err() || decode(*i))
+        .par_bridge()
+        .map(|(i, blob)| {
+            let mut out = empty();
+            if let osmpbf::BlobDecode::OsmData(block) = blob?.decode()? {
+                scan(i, &block, &mut out);
+            }
+            Ok::<T, osmpbf::Error>(out)
+        })
+        .try_reduce(&empty, |a, b| Ok(merge(a, b)))?;
+    Ok(folded)
+}
+
 fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<Read> {
-    let open = || ElementReader::from_path(path).with_context(|| format!("osm: opening {}", path.display()));
-    let kinds = &keep.kinds;
-    let pass1 = open()?
-        .par_map_reduce(
-            |element| {
-                let mut out = Pass1 { elements: 1, ..Default::default() };
-                // Tags are copied into a map only for the elements that can matter: most nodes
-                // carry no `railway` / `public_transport` key, most ways are not railways.
-                let stop_key = |k: &str| k == "railway" || k == "public_transport";
-                if matches!(element, Element::Relation(_)) {
-                    out.relations_seen += 1;
-                }
-                match element {
-                    Element::Node(n) if n.tags().any(|(k, _)| stop_key(k)) => {
-                        keep.node(&mut out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
-                    }
-                    Element::DenseNode(n) if n.tags().any(|(k, _)| stop_key(k)) => {
-                        keep.node(&mut out, n.id(), n.lat(), n.lon(), tag_map(n.tags()))
-                    }
-                    Element::Way(w) if w.tags().any(|(k, v)| k == "railway" && kinds.contains(v)) => {
-                        keep.way(&mut out, w.id(), w.refs().collect(), &tag_map(w.tags()))
-                    }
-                    Element::Relation(r)
-                        if r.tags().any(|(k, v)| k == "route" && keep.filter.routes.iter().any(|x| x == v)) =>
-                    {
-                        let members: Vec<(bool, bool, i64, String)> = r
-                            .members()
-                            .map(|m| {
-                                let role = m.role().unwrap_or("").to_string();
-                                (
-                                    m.member_type == RelMemberType::Node,
-                                    m.member_type == RelMemberType::Way,
-                                    m.member_id,
-                                    role,
-                                )
-                            })
-                            .collect();
-                        keep.relation(&mut out, r.id(), &members, &tag_map(r.tags()))
-                    }
-                    _ => {}
-                }
-                out
-            },
-            Pass1::default,
-            Pass1::merge,
-        )
-        .with_context(|| format!("osm: decoding {} (is it a complete, uncompressed-or-zlib PBF?)", path.display()))?;
-    let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
+    // One value per block, not per element: an element's own (empty) value, merged 38 million
+    // times, cost a quarter of the stage.
+    let pass1 = fold_blocks(
+        path,
+        |_| true,
+        |i, block, out: &mut Pass1| {
+            if block.groups().any(|g| g.dense_nodes().len() > 0 || g.nodes().len() > 0) {
+                out.node_blocks.push(i);
+            }
+            block.for_each_element(|e| pass1_element(e, keep, out))
+        },
+        Pass1::merge,
+        Pass1::default,
+    )
+    .with_context(|| format!("osm: decoding {} (is it a complete, uncompressed-or-zlib PBF?)", path.display()))?;
+    let wanted: IdSet = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
+    // The second pass decodes only the blocks that hold nodes (in a sorted extract, the ways'
+    // and relations' blocks are skipped: 40 % of the file).
+    let node_blocks: HashSet<usize> = pass1.node_blocks.iter().copied().collect();
     // Collected as a list (cheap to concatenate across threads), then indexed once at its size.
-    let found = open()?
-        .par_map_reduce(
-            |element| match element {
-                Element::Node(n) if wanted.contains(&n.id()) => vec![(n.id(), (n.lat(), n.lon()))],
-                Element::DenseNode(n) if wanted.contains(&n.id()) => vec![(n.id(), (n.lat(), n.lon()))],
-                _ => Vec::new(),
-            },
-            Vec::new,
-            |mut a, mut b| {
-                if a.len() < b.len() {
-                    std::mem::swap(&mut a, &mut b);
-                }
-                a.extend(b);
-                a
-            },
-        )
-        .with_context(|| format!("osm: decoding nodes of {}", path.display()))?;
-    let mut nodes = HashMap::with_capacity(found.len());
+    let found = fold_blocks(
+        path,
+        |i| node_blocks.contains(&i),
+        |_, block, out: &mut Vec<(i64, (f64, f64))>| {
+            for group in block.groups() {
+                out.extend(group.dense_nodes().filter(|n| wanted.contains(&n.id())).map(|n| (n.id(), (n.lat(), n.lon()))));
+                out.extend(group.nodes().filter(|n| wanted.contains(&n.id())).map(|n| (n.id(), (n.lat(), n.lon()))));
+            }
+        },
+        |mut a, mut b| {
+            if a.len() < b.len() {
+                std::mem::swap(&mut a, &mut b);
+            }
+            a.extend(b);
+            a
+        },
+        Vec::new,
+    )
+    .with_context(|| format!("osm: decoding nodes of {}", path.display()))?;
+    let mut nodes = IdMap::with_capacity_and_hasher(found.len(), Default::default());
     nodes.extend(found);
     let missing_nodes = missing(&wanted, &nodes);
     Ok((pass1, nodes, missing_nodes))
@@ -502,8 +544,8 @@ fn read_xml(path: &Path, format: OsmFormat, keep: &Keep) -> anyhow::Result<Read>
             keep.relation(&mut pass1, id, &members, &tags)
         }
     })?;
-    let wanted: HashSet<i64> = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
-    let mut nodes = HashMap::with_capacity(wanted.len());
+    let wanted: IdSet = pass1.ways.iter().flat_map(|w| w.nodes.iter().copied()).collect();
+    let mut nodes = IdMap::with_capacity_and_hasher(wanted.len(), Default::default());
     scan_xml(path, format, |e| {
         if let XmlElement::Node { id, lat, lon, .. } = e
             && wanted.contains(&id)
@@ -785,7 +827,7 @@ mod tests {
             }
         };
         let (mut nodes, mut ways, mut relations) = (String::new(), String::new(), String::new());
-        ElementReader::from_path(&pbf)
+        osmpbf::ElementReader::from_path(&pbf)
             .unwrap()
             .for_each(|e| match e {
                 Element::Node(n) => {

@@ -852,7 +852,7 @@ mod tests {
     /// point lies nearer the other track than the one the line runs on.
     #[test]
     fn stops_are_placed_on_the_track_that_makes_the_line_shortest() {
-        let mut nodes = HashMap::new();
+        let mut nodes = super::super::osm::IdMap::default();
         let (mut t1, mut t2) = (vec![], vec![]);
         for k in 0..=30 {
             let lon = 8.0 + 0.001 * f64::from(k);
@@ -897,7 +897,7 @@ mod tests {
     #[test]
     fn a_pair_without_route_is_reported_and_the_search_restarts_after_it() {
         // Two separate lines: A–B on one, C on the other.
-        let mut nodes = HashMap::new();
+        let mut nodes = super::super::osm::IdMap::default();
         for k in 0..=10 {
             nodes.insert(100 + i64::from(k), (49.0, 8.0 + 0.001 * f64::from(k)));
             nodes.insert(200 + i64::from(k), (49.1, 8.0 + 0.001 * f64::from(k)));
