@@ -63,6 +63,12 @@ enum Command {
     },
 }
 
+/// mimalloc rather than glibc's allocator: the OSM stage (`torpa osm`) decodes blocks whose
+/// vectors are allocated and freed by the million (a fifth of its time went to glibc's
+/// malloc and free; 26 % less CPU with mimalloc on the replicated network).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     let cli: Cli = match logging::start(|c: &Cli| &c.global) {
         Ok(cli) => cli,

@@ -23,6 +23,11 @@ enum Command {
     Tracks(torpa::etl::tracks::Args),
 }
 
+/// mimalloc, as in `torpa`: the OSM stage's decoding allocates and frees every block's
+/// vectors, a fifth of its time in glibc's allocator.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     let cli: Cli = match logging::start(|c: &Cli| &c.global) {
         Ok(cli) => cli,
