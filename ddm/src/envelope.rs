@@ -20,8 +20,15 @@ pub struct Envelope {
     ds: f64,
     /// v² of the envelope at each grid node.
     v2: Vec<f64>,
-    /// The static limit (stage 1) at each grid node, m/s.
-    limit: Vec<f64>,
+    /// The static limit (stage 1) at each grid node, m/s, before `cap_mps`: an envelope
+    /// [`capped`](Self::capped) shares the limits of the one it was taken from (only a recorded
+    /// run reads them), and caps them as it reads.
+    limit: std::sync::Arc<Vec<f64>>,
+    /// The cap on `limit`, m/s (`INFINITY` for none).
+    cap_mps: f64,
+    /// The braking curves were drawn at this one deceleration throughout (the shortcut of
+    /// `constant_deceleration`): then the envelope under a lower cap is this one capped.
+    constant_mps2: Option<f64>,
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -172,7 +179,33 @@ impl Envelope {
                 }
             }
         }
-        Ok(Envelope { ds, v2, limit })
+        Ok(Envelope {
+            ds,
+            v2,
+            limit: std::sync::Arc::new(limit),
+            cap_mps: f64::INFINITY,
+            constant_mps2: constant,
+        })
+    }
+
+    /// The envelope `build` gives under the lower cap `cap_mps`, taken from this one where its
+    /// braking curves have one deceleration: then every node is exactly this node's value
+    /// capped (v² at cap², the limit at the cap), because a braking curve drawn down to a
+    /// capped limit meets the cap where the uncapped curve crosses it, node for node, in
+    /// floating point too (each step of the sweep is a monotone min and sum; the weakest
+    /// braking it tests, 0.02 m/s², is at most the deceleration). `None` where the
+    /// deceleration varies: build it. The timed strategies' trials, one cap each, take their
+    /// envelopes here (the limits shared, not copied).
+    pub fn capped(&self, cap_mps: f64) -> Option<Envelope> {
+        self.constant_mps2?;
+        let cap2 = cap_mps * cap_mps;
+        Some(Envelope {
+            ds: self.ds,
+            v2: self.v2.iter().map(|&v2| v2.min(cap2)).collect(),
+            limit: self.limit.clone(),
+            cap_mps: cap_mps.min(self.cap_mps),
+            constant_mps2: self.constant_mps2,
+        })
     }
 
     #[inline]
@@ -193,7 +226,7 @@ impl Envelope {
     #[inline]
     pub fn limit_at(&self, s: f64) -> f64 {
         let (i, _) = self.locate(s);
-        self.limit[i].min(self.limit[i + 1])
+        self.limit[i].min(self.limit[i + 1]).min(self.cap_mps)
     }
 
     /// The highest speed of the envelope.
@@ -241,6 +274,36 @@ mod tests {
             }
         }
         assert!(taken > 40, "shortcut taken in {taken} of 84 envelopes");
+    }
+
+    /// An envelope capped from the uncapped one reads, at every node and between nodes, as
+    /// the one built under the cap, bit for bit; where the deceleration varies there is none.
+    #[test]
+    fn a_capped_envelope_reads_as_the_one_built_under_the_cap() {
+        let track = crate::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
+        let mut compared = 0;
+        for name in ["vt612", "flirt-akku", "vt642-supercap", "br218-n-wagen"] {
+            let v = Vehicle::load(&root().join(format!("config/vehicles/{name}.toml"))).unwrap();
+            for (i, section) in track.sections.iter().enumerate() {
+                let p = SectionProfile::with_lead_in(&track.sections[..i], section, v.length_m);
+                let full = Envelope::build(&p, &v, f64::INFINITY, 2.0, BrakeRule::Service).unwrap();
+                for cap in [5.0, 13.7, 22.22, 30.0, 1e3] {
+                    let built = Envelope::build(&p, &v, cap, 2.0, BrakeRule::Service).unwrap();
+                    let Some(capped) = full.capped(cap) else {
+                        assert!(full.constant_mps2.is_none());
+                        continue;
+                    };
+                    compared += 1;
+                    assert_eq!(capped.v2, built.v2, "{name}, section {i}, cap {cap}");
+                    for s in (0..(p.length_m as usize)).map(|s| s as f64 + 0.37) {
+                        assert_eq!(capped.speed_at(s).to_bits(), built.speed_at(s).to_bits(), "{name} {i} {cap} {s}");
+                        assert_eq!(capped.limit_at(s).to_bits(), built.limit_at(s).to_bits(), "{name} {i} {cap} {s}");
+                    }
+                    assert_eq!(capped.top_speed(), built.top_speed());
+                }
+            }
+        }
+        assert!(compared > 100, "{compared} capped envelopes compared");
     }
 
     /// Where the gradient can hold the train back harder than the service brake (a steep climb

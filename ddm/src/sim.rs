@@ -600,9 +600,13 @@ impl Run<'_> {
         // One trial drive with parameter p on a what-if copy of the energy system: the running
         // time, and the capped envelope it drove (None: the full one).
         let mut trial = |p: f64| -> Result<(f64, Option<Envelope>), RunError> {
-            let mut scratch = em.clone();
+            let mut scratch = em.what_if();
             let (cap, params) = setup(p);
-            let env = if cap >= top { None } else { Some(self.envelope(i, profile, cap)?) };
+            let env = match full.capped(cap) {
+                _ if cap >= top => None,
+                Some(capped) => Some(capped),
+                None => Some(self.envelope(i, profile, cap)?),
+            };
             let (t, _) = self.drive(i, profile, env.as_ref().unwrap_or(&full), params, &mut scratch, false)?;
             Ok((t, env))
         };

@@ -235,6 +235,7 @@ impl Architecture {
             shares: Vec::with_capacity(n),
             totals: vec![ModuleTotals::default(); n + 2],
             books: Books::default(),
+            accounting: true,
         })
     }
 }
@@ -414,6 +415,9 @@ pub struct EnergyManager {
     /// Per module (then auxiliaries, then backup brake) since the last `take_totals`.
     totals: Vec<ModuleTotals>,
     books: Books,
+    /// Whether steps add to `totals` and `books` (not in a what-if copy, whose books nobody
+    /// reads).
+    accounting: bool,
 }
 
 impl EnergyManager {
@@ -433,6 +437,13 @@ impl EnergyManager {
         }
         let supply: f64 = self.limits.iter().map(|l| l.max_out_w).sum();
         ((supply - self.aux.demand_w(ctx)) * self.efficiency).max(0.0)
+    }
+
+    /// A what-if copy: the same state, stepping the same way (each step's books are still
+    /// returned, a shortfall still reported), but adding nothing to the totals and books — the
+    /// timed strategies' trial drives read only their running time.
+    pub fn what_if(&self) -> EnergyManager {
+        EnergyManager { accounting: false, ..self.clone() }
     }
 
     /// SOC of the buffer the strategies steer by: the first storage.
@@ -483,10 +494,12 @@ impl EnergyManager {
             rem -= f.bus_w;
             let kind = self.kinds[i];
             account(&mut books, &f, kind);
-            self.totals[i].add(&f, ctx.dt_s);
-            // Only storages have a state of charge.
-            if kind.is_storage() {
-                self.totals[i].see_soc(m.soc());
+            if self.accounting {
+                self.totals[i].add(&f, ctx.dt_s);
+                // Only storages have a state of charge.
+                if kind.is_storage() {
+                    self.totals[i].see_soc(m.soc());
+                }
             }
             if record {
                 m.record();
@@ -496,19 +509,20 @@ impl EnergyManager {
         let n = self.modules.len();
         let fa = self.aux.apply(-aux_w, ctx);
         books.auxiliaries_w = aux_w;
-        self.totals[n].add(&fa, ctx.dt_s);
         // What is left: surplus to the braking resistor, deficit is a shortfall.
         let fb = self.bbs.apply(rem.min(0.0), ctx);
         self.bbs.set_wheel(friction, ctx.dt_s);
-        let fb_total = Flow { consumed_w: fb.consumed_w + friction, ..fb };
-        self.totals[n + 1].add(&fb_total, ctx.dt_s);
         books.backup_brake_w = fb.consumed_w + friction;
         books.shortfall_w = rem.max(0.0);
         if record {
             self.aux.record();
             self.bbs.record();
         }
-        self.books.add(&books, ctx.dt_s);
+        if self.accounting {
+            self.totals[n].add(&fa, ctx.dt_s);
+            self.totals[n + 1].add(&Flow { consumed_w: fb.consumed_w + friction, ..fb }, ctx.dt_s);
+            self.books.add(&books, ctx.dt_s);
+        }
         books
     }
 
