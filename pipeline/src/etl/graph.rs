@@ -58,7 +58,7 @@ pub struct TrackGraph {
     edges: Vec<Edge>,
     /// The tail node of each edge.
     tails: Vec<u32>,
-    /// The nodes in an R-tree, for nearest-node queries.
+    /// The nodes in a grid index, for nearest-node queries.
     nodes: PointIndex,
 }
 

@@ -165,7 +165,7 @@ impl Place for DbStation {
     }
 }
 
-/// Places in an R-tree, for matching by name and distance.
+/// Places in a `PointIndex`, for matching by name and distance.
 pub struct PlaceIndex<P: Place> {
     places: Vec<P>,
     at: PointIndex,
