@@ -179,13 +179,7 @@ impl Envelope {
                 }
             }
         }
-        Ok(Envelope {
-            ds,
-            v2,
-            limit: std::sync::Arc::new(limit),
-            cap_mps: f64::INFINITY,
-            constant_mps2: constant,
-        })
+        Ok(Envelope { ds, v2, limit: std::sync::Arc::new(limit), cap_mps: f64::INFINITY, constant_mps2: constant })
     }
 
     /// The envelope `build` gives under the lower cap `cap_mps`, taken from this one where its

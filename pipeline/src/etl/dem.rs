@@ -59,9 +59,13 @@ impl Tile {
         let (w, h) = (self.width, self.height);
         let reading = || format!("dem: reading {}", self.name);
         let pixels = if band.band_type() == gdal::raster::GdalDataType::Int16 {
-            Pixels::Int16(band.read_as::<i16>((0, 0), (w, h), (w, h), None).with_context(reading)?.into_shape_and_vec().1)
+            Pixels::Int16(
+                band.read_as::<i16>((0, 0), (w, h), (w, h), None).with_context(reading)?.into_shape_and_vec().1,
+            )
         } else {
-            Pixels::Float32(band.read_as::<f32>((0, 0), (w, h), (w, h), None).with_context(reading)?.into_shape_and_vec().1)
+            Pixels::Float32(
+                band.read_as::<f32>((0, 0), (w, h), (w, h), None).with_context(reading)?.into_shape_and_vec().1,
+            )
         };
         // Two threads may read the same tile at once: the first stored wins, both are equal.
         Ok(self.data.get_or_init(|| pixels))

@@ -493,7 +493,9 @@ fn read_pbf(path: &Path, keep: &Keep) -> anyhow::Result<Read> {
         |i| node_blocks.contains(&i),
         |_, block, out: &mut Vec<(i64, (f64, f64))>| {
             for group in block.groups() {
-                out.extend(group.dense_nodes().filter(|n| wanted.contains(&n.id())).map(|n| (n.id(), (n.lat(), n.lon()))));
+                out.extend(
+                    group.dense_nodes().filter(|n| wanted.contains(&n.id())).map(|n| (n.id(), (n.lat(), n.lon()))),
+                );
                 out.extend(group.nodes().filter(|n| wanted.contains(&n.id())).map(|n| (n.id(), (n.lat(), n.lon()))));
             }
         },

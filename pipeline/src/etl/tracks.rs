@@ -804,8 +804,6 @@ fn section_of(inp: &Inputs, path: &Route, t: &mut Tally) -> anyhow::Result<(Vec<
 
 #[cfg(test)]
 mod tests {
-    use std::collections::HashMap;
-
     use super::super::osm::{RailWay, Stop};
     use super::*;
 
