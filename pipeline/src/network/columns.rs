@@ -40,8 +40,10 @@ impl Candidate {
     pub fn design(&self) -> Design {
         Design { architecture: self.architecture, sizes: self.sizes }
     }
+    /// What a line's columns depend on: the design (whether the line runs it is the
+    /// fingerprint's, per line; whether every line does is the master's, not the columns').
     fn key(&self) -> String {
-        format!("{}:{:?}:{}", self.architecture, self.sizes, self.network_wide)
+        format!("{}:{:?}", self.architecture, self.sizes)
     }
 
     /// Whether `line` runs this candidate in its columns.
