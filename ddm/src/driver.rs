@@ -98,6 +98,25 @@ impl Forces {
     pub fn resistance_n(&self) -> f64 {
         self.rolling_n + self.bearing_n + self.drag_n + self.curve_n - self.gradient_n
     }
+    /// The mean of two parts of a step, each weighted by the distance it covers (so that each
+    /// force's work over the step is the sum of the parts').
+    fn weighted(a: &Forces, da: f64, b: &Forces, db: f64) -> Forces {
+        let d = da + db;
+        if d.is_nan() || d <= 0.0 {
+            return *b;
+        }
+        let (wa, wb) = (da / d, db / d);
+        let w = |x: f64, y: f64| wa * x + wb * y;
+        Forces {
+            traction_n: w(a.traction_n, b.traction_n),
+            brake_n: w(a.brake_n, b.brake_n),
+            gradient_n: w(a.gradient_n, b.gradient_n),
+            rolling_n: w(a.rolling_n, b.rolling_n),
+            bearing_n: w(a.bearing_n, b.bearing_n),
+            drag_n: w(a.drag_n, b.drag_n),
+            curve_n: w(a.curve_n, b.curve_n),
+        }
+    }
     fn mean(a: &Forces, b: &Forces) -> Forces {
         Forces {
             traction_n: 0.5 * (a.traction_n + b.traction_n),
@@ -177,6 +196,48 @@ impl Adc<'_> {
         f.max(0.0)
     }
 
+    /// The first stage of Heun's step of `dt` at max effort (or coasting) from `(s0, v0)`:
+    /// the forces at the start, the acceleration, and the predicted speed and position.
+    #[inline(always)]
+    fn predict(&self, s0: f64, v0: f64, dt: f64, power_w: f64, coasting: bool) -> (Forces, f64, f64, f64) {
+        let mr = self.vehicle.inertial_mass_kg();
+        let traction_n = if coasting { 0.0 } else { self.max_traction_n(v0, power_w) };
+        let f0 = Forces { traction_n, ..self.resistances(v0, s0) };
+        let a0 = (f0.traction_n - f0.resistance_n()) / mr;
+        let vp = (v0 + a0 * dt).max(0.0);
+        (f0, a0, vp, s0 + 0.5 * (v0 + vp) * dt)
+    }
+
+    /// The second stage: the mean of the forces at the start and at the prediction, kept so
+    /// that the mean force times the mean speed stays within the power the bus can feed
+    /// (lowering the force lowers the mean speed, so one correction suffices). The end
+    /// position, speed and mean forces.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn correct(
+        &self,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        power_w: f64,
+        coasting: bool,
+        f0: &Forces,
+        vp: f64,
+        sp: f64,
+    ) -> (f64, f64, Forces) {
+        let mr = self.vehicle.inertial_mass_kg();
+        let traction_n = if coasting { 0.0 } else { self.max_traction_n(vp, power_w) };
+        let fp = Forces { traction_n, ..self.resistances(vp, sp) };
+        let mut mean = Forces::mean(f0, &fp);
+        let mut v1 = (v0 + (mean.traction_n - mean.resistance_n()) / mr * dt).max(0.0);
+        let vm = 0.5 * (v0 + v1);
+        if mean.traction_n * vm > power_w {
+            mean.traction_n = power_w / vm;
+            v1 = (v0 + (mean.traction_n - mean.resistance_n()) / mr * dt).max(0.0);
+        }
+        (s0 + 0.5 * (v0 + v1) * dt, v1, mean)
+    }
+
     /// One step of nominal length `dt` from `(s0, v0)`; `power_w` is the traction power the
     /// energy system can feed at the wheel this step.
     pub fn step(&self, s0: f64, v0: f64, dt: f64, power_w: f64, phase: &mut DriverPhase) -> Step {
@@ -189,27 +250,11 @@ impl Adc<'_> {
         };
 
         // Free step: max effort, or coasting.
-        let effort = |v: f64| {
-            if phase.coasting { 0.0 } else { self.max_traction_n(v, power_w) }
-        };
-        let f0 = Forces { traction_n: effort(v0), ..self.resistances(v0, s0) };
-        let a0 = (f0.traction_n - f0.resistance_n()) / mr;
-        let vp = (v0 + a0 * dt).max(0.0);
-        let sp = s0 + 0.5 * (v0 + vp) * dt;
+        let (f0, a0, vp, sp) = self.predict(s0, v0, dt, power_w, phase.coasting);
         // Where even the first-order prediction overshoots the target, the step follows the
         // envelope below (which still caps the force at max effort): skip the second stage.
         if vp <= target(sp, phase) && sp < len {
-            let fp = Forces { traction_n: effort(vp), ..self.resistances(vp, sp) };
-            let mut mean = Forces::mean(&f0, &fp);
-            let mut v1 = (v0 + (mean.traction_n - mean.resistance_n()) / mr * dt).max(0.0);
-            // The mean force times the mean speed must stay within the power the bus can feed;
-            // lowering the force lowers the mean speed, so one correction suffices.
-            let vm = 0.5 * (v0 + v1);
-            if mean.traction_n * vm > power_w {
-                mean.traction_n = power_w / vm;
-                v1 = (v0 + (mean.traction_n - mean.resistance_n()) / mr * dt).max(0.0);
-            }
-            let s1 = s0 + 0.5 * (v0 + v1) * dt;
+            let (s1, v1, mean) = self.correct(s0, v0, dt, power_w, phase.coasting, &f0, vp, sp);
             if v1 <= target(s1, phase) && s1 < len {
                 let state = if phase.coasting { DrivingState::Coast } else { DrivingState::Accelerate };
                 // Strategy 3: coast once the cruise speed is passed on the way up.
@@ -221,12 +266,35 @@ impl Adc<'_> {
             }
         }
 
-        // Strategy 3: the envelope is reached — start coasting if above the cruise speed. Reached
-        // below it, the envelope is a restriction: follow it, and accelerate on once it rises,
-        // so that a section starting with a slow zone still coasts.
+        // Strategy 3: the envelope is reached — start coasting if above the cruise speed and at
+        // the highest speed the envelope allows from here to the stop. Reached below either, the
+        // envelope is a restriction: follow it, and accelerate on once it rises, so that a
+        // section starting with a slow zone still coasts (and a cruise speed just below a
+        // restriction's does not end the acceleration there, which made the running time jump
+        // by many seconds as v_cruise crossed the restriction's speed).
         if !phase.coasting && !phase.cruising && cruise.is_finite() && v0 > cruise {
-            phase.coasting = true;
-            return self.step(s0, v0, dt, power_w, phase);
+            let reach = self.envelope.speed_at(sp);
+            if reach >= self.envelope.peak_ahead(sp) * (1.0 - 1e-9) {
+                phase.coasting = true;
+                // Coasting begins where the speed reaches the envelope, within the step: first the
+                // part of the step at max effort that reaches it, then coasting for the rest (so
+                // that where coasting begins, and the running time, changes smoothly with
+                // v_cruise, not by a step's worth where the step that reaches the envelope moves).
+                let tau = if a0 > 0.0 && reach > v0 { ((reach - v0) / a0).min(dt) } else { 0.0 };
+                if tau > 1e-6 * dt && tau < dt {
+                    let (f0, _, vp, sp) = self.predict(s0, v0, tau, power_w, false);
+                    let (sa, va, fa) = self.correct(s0, v0, tau, power_w, false, &f0, vp, sp);
+                    let rest = self.step(sa, va, dt - tau, power_w, phase);
+                    let (da, db) = (sa - s0, rest.s1 - sa);
+                    let mut forces = Forces::weighted(&fa, da, &rest.forces, db);
+                    // One wheel force a step: where the rest brakes (down a gradient, on the
+                    // envelope), traction and braking net out.
+                    let net = forces.traction_n - forces.brake_n;
+                    (forces.traction_n, forces.brake_n) = (net.max(0.0), (-net).max(0.0));
+                    return Step { dt_s: tau + rest.dt_s, forces, ..rest };
+                }
+                return self.step(s0, v0, dt, power_w, phase);
+            }
         }
 
         // The last step: stop on the station point.

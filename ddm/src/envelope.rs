@@ -29,6 +29,9 @@ pub struct Envelope {
     /// The braking curves were drawn at this one deceleration throughout (the shortcut of
     /// `constant_deceleration`): then the envelope under a lower cap is this one capped.
     constant_mps2: Option<f64>,
+    /// The highest v² at or after each node, computed the first time it is asked for
+    /// ([`peak_ahead`](Self::peak_ahead)).
+    peak_v2: std::sync::OnceLock<Vec<f64>>,
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -179,7 +182,14 @@ impl Envelope {
                 }
             }
         }
-        Ok(Envelope { ds, v2, limit: std::sync::Arc::new(limit), cap_mps: f64::INFINITY, constant_mps2: constant })
+        Ok(Envelope {
+            ds,
+            v2,
+            limit: std::sync::Arc::new(limit),
+            cap_mps: f64::INFINITY,
+            constant_mps2: constant,
+            peak_v2: Default::default(),
+        })
     }
 
     /// The envelope `build` gives under the lower cap `cap_mps`, taken from this one where its
@@ -199,7 +209,23 @@ impl Envelope {
             limit: self.limit.clone(),
             cap_mps: cap_mps.min(self.cap_mps),
             constant_mps2: self.constant_mps2,
+            peak_v2: Default::default(),
         })
+    }
+
+    /// The highest speed the envelope allows anywhere from `s` to the stop (from the first
+    /// node at or after `s`): where the train meets the envelope below it, the envelope will
+    /// rise again — a restriction, not the section's top.
+    pub fn peak_ahead(&self, s: f64) -> f64 {
+        let peak = self.peak_v2.get_or_init(|| {
+            let mut peak = self.v2.clone();
+            for i in (0..peak.len() - 1).rev() {
+                peak[i] = peak[i].max(peak[i + 1]);
+            }
+            peak
+        });
+        let i = ((s / self.ds).max(0.0).ceil() as usize).min(peak.len() - 1);
+        peak[i].max(0.0).sqrt()
     }
 
     #[inline]

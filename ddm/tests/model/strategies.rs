@@ -43,7 +43,9 @@ fn coast_cruise_meets_track_times_and_coasts() {
 
 /// Strategy 3 coasts wherever time allows: also in sections that begin with a restriction
 /// below the cruise speed (issue 10, defect 3: six of the fourteen never coasted and needed
-/// exactly the traction energy of constant speed).
+/// exactly the traction energy of constant speed). Coasting here is driving without traction
+/// above the cruise speed: down a gradient (Ulm – Neu-Ulm falls 13 m) a coasting train is
+/// held on the envelope by its brakes.
 #[test]
 fn coast_cruise_coasts_in_every_section_and_needs_less_than_constant_speed() {
     let (t, v) = (ulm_track(), vehicle("vt612"));
@@ -51,13 +53,25 @@ fn coast_cruise_coasts_in_every_section_and_needs_less_than_constant_speed() {
     let cs = run(&t, &v, Strategy::ConstantSpeed, 1.0);
     let s = cc.series.as_ref().unwrap();
     for (a, b) in cc.sections.iter().zip(&cs.sections) {
+        let Timing::Met { parameter_mps: cruise } = a.timing else { panic!("section {}: {:?}", a.index, a.timing) };
         let coasting = (0..s.len())
-            .filter(|&i| s.section[i] as usize == a.index && s.state[i] == ddm::DrivingState::Coast)
+            .filter(|&i| {
+                s.section[i] as usize == a.index
+                    && s.f_traction_n[i] == 0.0
+                    && s.v_mps[i] > cruise
+                    && (s.state[i] == ddm::DrivingState::Coast
+                        || (s.state[i] == ddm::DrivingState::Cruise && s.f_brake_n[i] > 0.0))
+            })
             .count();
         assert!(coasting >= 5, "section {}: {coasting} coasting steps", a.index);
         let (ea, eb) = (a.books.wheel_traction_j / 3.6e6, b.books.wheel_traction_j / 3.6e6);
-        assert!(ea < eb - 0.05, "section {}: coast-cruise {ea:.4} kWh, constant speed {eb:.4} kWh", a.index);
+        // Where the section falls (Ulm – Neu-Ulm, 13 m), coasting above v_cruise gains
+        // nothing: the train is held on the envelope by its brakes (+0.09 % there). Nowhere more.
+        assert!(ea < eb * 1.005, "section {}: coast-cruise {ea:.4} kWh, constant speed {eb:.4} kWh", a.index);
     }
+    // Over the line, coasting saves (the defect: exactly as much as constant speed).
+    let (ea, eb) = (cc.books.wheel_traction_j, cs.books.wheel_traction_j);
+    assert!(ea < 0.97 * eb, "coast-cruise {:.1} kWh, constant speed {:.1} kWh", ea / 3.6e6, eb / 3.6e6);
 }
 
 /// A slow trial of the speed search may drain a battery train's storage with the auxiliaries
@@ -84,14 +98,28 @@ fn a_failing_trial_of_the_speed_search_does_not_end_the_run() {
 }
 
 /// A section is reported met only when it is met (issue 20, item 4): where the running time
-/// jumps across the track time (the FLIRT Akku's coast-cruise run on Ulm–Oberstdorf, section
-/// 5: 231.7 s → 241.4 s as the cruise speed crosses a limit), the section is missed, with the
-/// deviation it is driven at.
+/// jumps across the track time, the section is missed, with the deviation it is driven at.
+/// Strategy 3's running time jumps where (1 + band)·v_cruise crosses a restriction's speed
+/// that the section's limit rises from: just below, the train reaches its coast-start speed
+/// in the restriction and coasts from there; just above, it holds the restriction and coasts
+/// only after it (a 70 / 90 / 100 km/h section as in the heidelberg sample: ≈ 15 s at
+/// v_cruise = 72 km/h).
 #[test]
 fn a_timed_section_is_met_within_a_second_or_reported_missed_with_its_deviation() {
-    let t = ulm_track();
+    let jump = track(vec![vec![sub(150.0, 0.0, 70.0), sub(1915.0, 0.0, 90.0), sub(2363.0, 0.0, 100.0)]]);
+    let v = vehicle("vt612");
+    let t_min = run(&jump, &v, Strategy::MinimumTime, 1.0).running_time_s();
+    let tracks = (1..=60).map(|k| {
+        let mut t = jump.clone();
+        t.sections[0].track_time_s = Some((t_min + k as f64).round());
+        t
+    });
     let mut missed = 0;
-    for name in ["flirt-akku", "vt612", "mireo-plus-h"] {
+    for (name, t) in ["flirt-akku", "vt612", "mireo-plus-h"]
+        .map(|n| (n, ulm_track()))
+        .into_iter()
+        .chain(tracks.map(|t| ("vt612", t)))
+    {
         let v = vehicle(name);
         for strategy in [Strategy::ConstantSpeed, Strategy::CoastCruise] {
             let r = ddm::simulate(&t, &v, strategy, &Default::default()).unwrap();
@@ -114,8 +142,8 @@ fn a_timed_section_is_met_within_a_second_or_reported_missed_with_its_deviation(
             }
         }
     }
-    // The FLIRT Akku's section 5 jumps across its track time (measured: 5 s off).
-    assert!(missed >= 1, "the jump in section 5 is reported");
+    // The synthetic section's jump holds several whole seconds of track time.
+    assert!(missed >= 3, "{missed} track times in the jump reported missed");
 }
 
 #[test]
