@@ -277,6 +277,8 @@ struct Run<'a> {
     series: Option<Timeseries>,
     t: f64,
     s_offset: f64,
+    /// Each step's duration and distance, while a timed search's minimum-time trial drives.
+    trace: Vec<[f64; 2]>,
 }
 
 /// Drive `track` with `vehicle` under `strategy`.
@@ -321,6 +323,7 @@ pub fn simulate(
         series: opts.record.then(|| Timeseries::with_capacity(rows)),
         t: 0.0,
         s_offset: 0.0,
+        trace: Vec::new(),
     };
     em.start_totals();
     if opts.record {
@@ -352,7 +355,7 @@ pub fn simulate(
             ),
             (_, Some(target)) => run.solve_timed(i, strategy, target, &profile, full, &em)?,
         };
-        let (running, vmax) = run.drive(i, &profile, &envelope, params, &mut em, run.series.is_some())?;
+        let (running, vmax) = run.drive::<false>(i, &profile, &envelope, params, &mut em, run.series.is_some())?;
         let (mods, sec_books) = em.take_totals();
         if modules.is_empty() {
             modules.clone_from(&mods);
@@ -482,7 +485,9 @@ impl Run<'_> {
     }
 
     /// Drive one section from standstill to standstill. Returns running time and top speed.
-    fn drive(
+    /// `TRACE`: keep each step's duration and distance in `trace` (a separate instance, so
+    /// that every other drive carries no trace code).
+    fn drive<const TRACE: bool>(
         &mut self,
         i: usize,
         profile: &SectionProfile,
@@ -554,6 +559,9 @@ impl Run<'_> {
                     i as u32,
                 );
             }
+            if TRACE {
+                self.trace.push([step.dt_s, step.s1 - s]);
+            }
             t += step.dt_s;
             s = step.s1;
             v = step.v1;
@@ -598,7 +606,9 @@ impl Run<'_> {
             _ => (p * (1.0 + band), DriveParams { cruise_mps: p, traction_share: share }),
         };
         // One trial drive with parameter p on a what-if copy of the energy system: the running
-        // time, and the capped envelope it drove (None: the full one).
+        // time, and the capped envelope it drove (None: the full one). The first trial (minimum
+        // time) keeps its steps, for `CappedTime`.
+        let (first, steps) = (std::cell::Cell::new(true), std::cell::RefCell::new(Vec::new()));
         let mut trial = |p: f64| -> Result<(f64, Option<Envelope>), RunError> {
             let mut scratch = em.what_if();
             let (cap, params) = setup(p);
@@ -607,10 +617,18 @@ impl Run<'_> {
                 Some(capped) => Some(capped),
                 None => Some(self.envelope(i, profile, cap)?),
             };
-            let (t, _) = self.drive(i, profile, env.as_ref().unwrap_or(&full), params, &mut scratch, false)?;
-            Ok((t, env))
+            let env_used = env.as_ref().unwrap_or(&full);
+            let driven = if first.replace(false) {
+                let driven = self.drive::<true>(i, profile, env_used, params, &mut scratch, false);
+                *steps.borrow_mut() = std::mem::take(&mut self.trace);
+                driven
+            } else {
+                self.drive::<false>(i, profile, env_used, params, &mut scratch, false)
+            };
+            Ok((driven?.0, env))
         };
         let (t_min, _) = trial(top)?;
+        let capped_time = CappedTime::new(steps.take());
         if t_min > target_s + tolerance {
             return Ok((Timing::Infeasible { shortfall_s: t_min - target_s }, full, no_coast));
         }
@@ -627,44 +645,109 @@ impl Run<'_> {
             _ => 1.0,
         }
         .clamp(0.1, top);
-        // A trial that fails (a slow one can drain a storage with the auxiliaries before it
-        // arrives) only bounds the search from below: its parameter is too slow to use.
-        let lo = trial(lo_speed).ok();
         let finish = |p: f64, env: Option<Envelope>, full: Envelope| (env.unwrap_or(full), setup(p).1);
-        if let Some((t_lo, env)) = lo.as_ref().filter(|(t, _)| *t < target_s) {
+        // The closest trial: its parameter, signed deviation and envelope.
+        let mut best: (f64, f64, Option<Envelope>) = (top, t_min - target_s, None);
+        // Up to three guesses first: the speed at which the minimum-time drive, capped, would
+        // take the track time (`CappedTime`), then the same aimed off by the guesses' errors (a
+        // capped train also accelerates and brakes less; strategy 3 coasts above its cruise
+        // speed), until a late and an early guess bracket the track time. Every trial's
+        // (1/p, T − target); the late one closest to the track time and the early one closest.
+        let mut known = vec![(1.0 / top, t_min - target_s)];
+        let (mut late, mut early): (Option<(f64, f64)>, (f64, f64)) = (None, known[0]);
+        let mut goal = target_s;
+        let mut previous: Option<(f64, f64)> = None;
+        // Strategy 3 coasts down from (1 + band)·v_cruise: it drives as if capped somewhat above
+        // v_cruise [E: a quarter of the band, the fewest trials over the sample tracks].
+        let guess_lift = if strategy == Strategy::CoastCruise && band.is_finite() { 1.0 + 0.25 * band } else { 1.0 };
+        for _ in 0..3 {
+            let Some(p) = capped_time.speed_for(goal).map(|c| c / guess_lift).filter(|p| *p > lo_speed && *p < top)
+            else {
+                break;
+            };
+            let Ok((t, env)) = trial(p) else { break };
+            let f = t - target_s;
+            known.push((1.0 / p, f));
+            if f > 0.0 && late.is_none_or(|(_, fl)| f < fl) {
+                late = Some((1.0 / p, f));
+            } else if f <= 0.0 && f > early.1 {
+                early = (1.0 / p, f);
+            }
+            if f.abs() < best.1.abs() {
+                best = (p, f, env);
+            }
+            if f.abs() <= tolerance || late.is_some() && early.0 != known[0].0 {
+                break;
+            }
+            // Aimed off by the error, then by the secant through the last two guesses on the
+            // capped time's scale, on which the running time is nearly linear.
+            let step = match previous {
+                Some((u, fu)) if f > fu && (goal - u).abs() > 0.0 => -f * (goal - u) / (f - fu),
+                _ => -f,
+            };
+            previous = Some((goal, f));
+            goal += step;
+        }
+        let searching = best.1.abs() > tolerance;
+        // A trial that fails (a slow one can drain a storage with the auxiliaries before it
+        // arrives) only bounds the search from below: its parameter is too slow to use. The
+        // slow end is driven only where no guess was late.
+        let lo = if searching && late.is_none() { Some(trial(lo_speed).ok()) } else { None };
+        if let Some(Some((t_lo, env))) = lo.as_ref().filter(|lo| lo.as_ref().is_some_and(|(t, _)| *t < target_s)) {
             let (env, params) = finish(lo_speed, env.clone(), full);
             return Ok((Timing::Early { margin_s: target_s - t_lo }, env, params));
         }
-        // Illinois false position on T − target as a function of q = 1/p, bracketed by
-        // [1/top, 1/lo_speed]: the running time is nearly linear in 1/p (length over speed,
-        // plus the time to accelerate and brake), so the secant is close from the first step.
+        // Illinois false position on T − target as a function of q = 1/p, bracketed by the
+        // closest late and early trials (at worst [1/top, 1/lo_speed]): the running time is
+        // nearly linear in 1/p (length over speed, plus the time to accelerate and brake), so
+        // the secant is close from the first step; once three trials are known, inverse
+        // quadratic interpolation (as Brent's method), unless one end has stayed put twice.
         // Bisection while the slow end is a failed trial (no value to interpolate with).
         // The running time is not continuous in p (with 1 s steps it jumps by up to a step
         // where the step count changes, and where a coasting phase starts before or after a
         // restriction): where a jump straddles the track time, no p meets it. The search then
-        // ends once the bracket is so narrow that the running time's slope across the whole
-        // first bracket would change it by less than the tolerance — what is left is the jump —
-        // or, without that slope, narrower than `P_RESOLUTION` of p; with the closest trial.
-        let (mut a, mut fa) = (1.0 / lo_speed, lo.map(|(t, _)| t - target_s));
-        let (mut b, mut fb) = (1.0 / top, t_min - target_s);
-        let slope = fa.map(|fa| (fa - fb) / (a - b)).filter(|k| k.is_finite() && *k > 0.0);
+        // ends once the bracket is so narrow that the running time's slope from minimum time
+        // to the slow end would change it by less than the tolerance — what is left is the
+        // jump — or, without that slope, narrower than `P_RESOLUTION` of p; with the closest
+        // trial.
+        let (mut a, mut fa) = match (late, lo) {
+            (Some((q, f)), _) => (q, Some(f)),
+            (None, lo) => (1.0 / lo_speed, lo.flatten().map(|(t, _)| t - target_s)),
+        };
+        let (mut b, mut fb) = early;
+        let slope = fa.map(|fa| (fa - known[0].1) / (a - known[0].0)).filter(|k| k.is_finite() && *k > 0.0);
         let narrow = |a: f64, b: f64| match slope {
             Some(k) => (a - b).abs() * k <= tolerance,
             None => (a - b).abs() <= P_RESOLUTION * a.min(b),
         };
-        // The closest trial: its parameter, signed deviation and envelope.
-        let mut best: (f64, f64, Option<Envelope>) = (top, fb, None);
         let mut side = 0i8;
-        for _ in 0..60 {
-            let c = match fa {
+        // The bracket's trials as driven (Illinois halves `fa`, `fb`), and a third trial (the
+        // one the bracket last let go): inverse quadratic interpolation through the three
+        // follows the running time's curvature, which the secant only approaches from one side.
+        let (mut ta, mut tb) = (fa, fb);
+        let mut dropped =
+            known.iter().copied().filter(|(q, _)| *q != a && *q != b).min_by(|x, y| x.1.abs().total_cmp(&y.1.abs()));
+        for _ in 0..if searching { 60 } else { 0 } {
+            let inside = |c: f64| c.is_finite() && c > a.min(b) && c < a.max(b);
+            let iqi = match (ta, dropped) {
+                (Some(ta), Some((d, td))) if side != 2 && side != -2 => {
+                    let (ab, ad, bd) = (ta - tb, ta - td, tb - td);
+                    let c = a * tb * td / (ab * ad) - b * ta * td / (ab * bd) + d * ta * tb / (ad * bd);
+                    (ab.abs() > 1e-12 && ad.abs() > 1e-12 && bd.abs() > 1e-12 && inside(c)).then_some(c)
+                }
+                _ => None,
+            };
+            let c = iqi.unwrap_or_else(|| match fa {
                 Some(fa) if (fa - fb).abs() > 1e-12 => b - fb * (b - a) / (fb - fa),
                 _ => 0.5 * (a + b),
-            };
-            let c = if c.is_finite() && c > a.min(b) && c < a.max(b) { c } else { 0.5 * (a + b) };
+            });
+            let c = if inside(c) { c } else { 0.5 * (a + b) };
             let narrow = narrow(a, b);
             let Ok((tc, env)) = trial(1.0 / c) else {
                 a = c;
                 fa = None;
+                ta = None;
+                dropped = None;
                 side = 0;
                 if narrow {
                     break;
@@ -679,20 +762,26 @@ impl Run<'_> {
             if done {
                 break;
             }
+            // `side`: which end moved last (1 the fast, −1 the slow), ±2 when it moved twice
+            // in a row: then the Illinois secant, not the interpolation, takes the next step.
             if (fc > 0.0) == (fb > 0.0) {
+                dropped = Some((b, tb));
                 b = c;
                 fb = fc;
-                if side == 1 {
+                tb = fc;
+                if side >= 1 {
                     fa = fa.map(|f| f * 0.5);
                 }
-                side = 1;
+                side = if side >= 1 { 2 } else { 1 };
             } else {
+                dropped = ta.map(|t| (a, t));
                 a = c;
                 fa = Some(fc);
-                if side == -1 {
+                ta = Some(fc);
+                if side <= -1 {
                     fb *= 0.5;
                 }
-                side = -1;
+                side = if side <= -1 { -2 } else { -1 };
             }
         }
         let (p, deviation_s, env) = best;
@@ -703,6 +792,45 @@ impl Run<'_> {
             Timing::Missed { parameter_mps: p, deviation_s }
         };
         Ok((timing, env, params))
+    }
+}
+
+/// The running time of a section's minimum-time drive were it capped at a speed `c`: each
+/// step at its mean speed v̄, or at `c` where it was faster, T(c) = Σ ds / min(v̄, c). It
+/// leaves out that a capped train accelerates and brakes less, and strategy 3's coasting: a
+/// guess for the timed search to start from, never a result.
+struct CappedTime {
+    /// The steps that moved, by mean speed: (v̄, dt, ds).
+    steps: Vec<(f64, f64, f64)>,
+}
+
+impl CappedTime {
+    /// From each step's duration and distance.
+    fn new(trace: Vec<[f64; 2]>) -> CappedTime {
+        let mut steps: Vec<(f64, f64, f64)> =
+            trace.into_iter().filter(|[dt, ds]| *dt > 0.0 && *ds > 0.0).map(|[dt, ds]| (ds / dt, dt, ds)).collect();
+        steps.sort_by(|x, y| x.0.total_cmp(&y.0));
+        CappedTime { steps }
+    }
+
+    /// The cap at which the capped drive takes `t_s`; `None` where no cap does (`t_s` at or
+    /// below the drive's own time, or no steps). Between two steps' mean speeds,
+    /// T(c) = A + B/c: A the slower steps' time, B the faster ones' distance.
+    fn speed_for(&self, t_s: f64) -> Option<f64> {
+        let (mut slow_s, mut fast_m) = (0.0, self.steps.iter().map(|x| x.2).sum::<f64>());
+        let mut below = 0.0;
+        for &(v, dt, ds) in &self.steps {
+            if t_s > slow_s && fast_m > 0.0 {
+                let c = fast_m / (t_s - slow_s);
+                if c >= below && c <= v {
+                    return Some(c);
+                }
+            }
+            slow_s += dt;
+            fast_m -= ds;
+            below = v;
+        }
+        None
     }
 }
 
