@@ -255,6 +255,84 @@ impl Envelope {
     }
 }
 
+/// The full envelopes of one track's sections, shared by its runs (an optimisation's designs,
+/// a batch's inner loops) where they depend on the train only through its length, top speed
+/// and braking deceleration: where the braking curves have one deceleration throughout (the
+/// shortcut of `constant_deceleration`, checked for each vehicle), the envelope is a function
+/// of the section's profile, the top speed, the deceleration and the grid alone. Elsewhere
+/// each run builds its own.
+///
+/// One per track: a section is known by its index, so every run given the same
+/// `SharedEnvelopes` must drive a track with the same sections' subsections (stationary
+/// supplies may differ).
+#[derive(Debug, Default)]
+pub struct SharedEnvelopes {
+    built: std::sync::Mutex<Vec<(EnvelopeKey, std::sync::Arc<Envelope>)>>,
+}
+
+/// What a shared envelope is a function of, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct EnvelopeKey {
+    /// The section's index, with its length and number of subsections and lead-in's as a check.
+    section: usize,
+    length_m: u64,
+    cells: usize,
+    train_length_m: u64,
+    top_mps: u64,
+    deceleration_mps2: u64,
+    grid_m: u64,
+}
+
+impl SharedEnvelopes {
+    /// How many envelopes are kept for sharing.
+    pub fn len(&self) -> usize {
+        self.built.lock().unwrap_or_else(|p| p.into_inner()).len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The full (uncapped) envelope of section `section`, whose profile is `profile`: the one
+    /// built before for the same key, or built now (and kept where it can be shared).
+    pub fn full(
+        &self,
+        section: usize,
+        profile: &SectionProfile,
+        vehicle: &Vehicle,
+        grid_m: f64,
+        brake: BrakeRule,
+    ) -> Result<std::sync::Arc<Envelope>, BrakingImpossible> {
+        let top = vehicle.max_speed_mps;
+        let Some(a) = constant_deceleration(vehicle, profile, top, brake) else {
+            return Envelope::build(profile, vehicle, f64::INFINITY, grid_m, brake).map(std::sync::Arc::new);
+        };
+        let key = EnvelopeKey {
+            section,
+            length_m: profile.length_m.to_bits(),
+            cells: profile.bounds.len(),
+            train_length_m: profile.train_length_m.to_bits(),
+            top_mps: top.to_bits(),
+            deceleration_mps2: a.to_bits(),
+            grid_m: grid_m.to_bits(),
+        };
+        let find = |built: &[(EnvelopeKey, std::sync::Arc<Envelope>)]| {
+            built.iter().find(|(k, _)| *k == key).map(|(_, e)| e.clone())
+        };
+        // A poisoned lock only means another thread panicked while holding it; the list is
+        // still whole (pushes are the only writes).
+        if let Some(e) = find(&self.built.lock().unwrap_or_else(|p| p.into_inner())) {
+            return Ok(e);
+        }
+        let e = std::sync::Arc::new(Envelope::build(profile, vehicle, f64::INFINITY, grid_m, brake)?);
+        let mut built = self.built.lock().unwrap_or_else(|p| p.into_inner());
+        Ok(find(&built).unwrap_or_else(|| {
+            built.push((key, e.clone()));
+            e
+        }))
+    }
+}
+
 fn impossible(vehicle: &Vehicle, profile: &SectionProfile, s: f64) -> BrakingImpossible {
     let (grade, _) = profile.train_mean(s);
     BrakingImpossible {

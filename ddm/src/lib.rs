@@ -29,7 +29,7 @@ pub mod track;
 pub mod vehicle;
 
 pub use driver::{DrivingState, Strategy};
-pub use envelope::BrakeRule;
-pub use sim::{RunError, RunResult, SimOptions, simulate};
+pub use envelope::{BrakeRule, SharedEnvelopes};
+pub use sim::{RunError, RunResult, SimOptions, simulate, simulate_shared};
 pub use track::{Track, read_track};
 pub use vehicle::Vehicle;

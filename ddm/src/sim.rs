@@ -3,12 +3,13 @@
 //! per-module energy books and, if asked, the full time series.
 
 use crate::driver::{Adc, DriveParams, DriverPhase, DrivingState, Strategy};
-use crate::envelope::{BrakeRule, Envelope};
+use crate::envelope::{BrakeRule, Envelope, SharedEnvelopes};
 use crate::physics::{G, KMH};
 use crate::power::{Books, EnergyManager, ModuleKind, ModuleTotals, StepContext};
 use crate::profile::SectionProfile;
 use crate::track::Track;
 use crate::vehicle::Vehicle;
+use std::sync::Arc;
 
 /// Numerical settings of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -288,6 +289,18 @@ pub fn simulate(
     strategy: Strategy,
     opts: &SimOptions,
 ) -> Result<RunResult, RunError> {
+    simulate_shared(track, vehicle, strategy, opts, &SharedEnvelopes::default())
+}
+
+/// [`simulate`], taking the sections' envelopes from `shared` where another run of the same
+/// track built them (see [`SharedEnvelopes`]): the results are bit for bit `simulate`'s.
+pub fn simulate_shared(
+    track: &Track,
+    vehicle: &Vehicle,
+    strategy: Strategy,
+    opts: &SimOptions,
+    shared: &SharedEnvelopes,
+) -> Result<RunResult, RunError> {
     if !((0.01..=10.0).contains(&opts.dt_s)) {
         return Err(RunError::BadStep(opts.dt_s));
     }
@@ -346,7 +359,7 @@ pub fn simulate(
         )?;
 
         // Drive, solving the timed strategies' parameter if needed.
-        let full = run.envelope(i, &profile, f64::INFINITY)?;
+        let full = shared.full(i, &profile, vehicle, opts.grid_m, opts.brake).map_err(|b| run.cannot_brake(i, b))?;
         let (timing, envelope, params) = match (strategy, section.track_time_s) {
             (Strategy::MinimumTime, _) | (_, None) => (
                 Timing::MinimumTime,
@@ -410,16 +423,19 @@ impl Run<'_> {
 
     /// The speed envelope of section `i`, capped at `cap_mps`, or where braking is impossible.
     fn envelope(&self, i: usize, profile: &SectionProfile, cap_mps: f64) -> Result<Envelope, RunError> {
-        Envelope::build(profile, self.vehicle, cap_mps, self.opts.grid_m, self.opts.brake).map_err(|b| {
-            RunError::CannotBrake {
-                section: i,
-                label: self.label(i),
-                offset_m: b.offset_m,
-                gradient_permille: b.gradient_permille,
-                brake_force_n: b.brake_force_n,
-                gradient_force_n: b.gradient_force_n,
-            }
-        })
+        Envelope::build(profile, self.vehicle, cap_mps, self.opts.grid_m, self.opts.brake)
+            .map_err(|b| self.cannot_brake(i, b))
+    }
+
+    fn cannot_brake(&self, i: usize, b: crate::envelope::BrakingImpossible) -> RunError {
+        RunError::CannotBrake {
+            section: i,
+            label: self.label(i),
+            offset_m: b.offset_m,
+            gradient_permille: b.gradient_permille,
+            brake_force_n: b.brake_force_n,
+            gradient_force_n: b.gradient_force_n,
+        }
     }
 
     fn record_start(&mut self, em: &mut EnergyManager) {
@@ -589,9 +605,9 @@ impl Run<'_> {
         strategy: Strategy,
         target_s: f64,
         profile: &SectionProfile,
-        full: Envelope,
+        full: Arc<Envelope>,
         em: &EnergyManager,
-    ) -> Result<(Timing, Envelope, DriveParams), RunError> {
+    ) -> Result<(Timing, Arc<Envelope>, DriveParams), RunError> {
         let share = self.opts.traction_share;
         let no_coast = DriveParams { cruise_mps: f64::INFINITY, traction_share: share };
         let top = full.top_speed();
@@ -645,7 +661,8 @@ impl Run<'_> {
             _ => 1.0,
         }
         .clamp(0.1, top);
-        let finish = |p: f64, env: Option<Envelope>, full: Envelope| (env.unwrap_or(full), setup(p).1);
+        let finish =
+            |p: f64, env: Option<Envelope>, full: Arc<Envelope>| (env.map(Arc::new).unwrap_or(full), setup(p).1);
         // The closest trial: its parameter, signed deviation and envelope.
         let mut best: (f64, f64, Option<Envelope>) = (top, t_min - target_s, None);
         // Up to three guesses first: the speed at which the minimum-time drive, capped, would

@@ -260,3 +260,23 @@ fn a_traction_share_scales_the_tractive_force() {
     let bad = ddm::SimOptions { traction_share: 0.0, ..Default::default() };
     assert!(matches!(ddm::simulate(&t, &v, Strategy::MinimumTime, &bad), Err(ddm::RunError::BadRules { .. })));
 }
+
+/// Runs that share their envelopes (an optimisation's designs: one train body, other masses
+/// and power modules) give bit for bit the results of runs that build their own, under every
+/// strategy; and the envelopes are shared (one a section), else this compares nothing.
+#[test]
+fn runs_sharing_their_envelopes_give_the_results_of_runs_that_build_them() {
+    let t = ulm_track();
+    let shared = ddm::SharedEnvelopes::default();
+    let base = vehicle("vt612");
+    for factor in [1.0, 1.12, 0.93] {
+        let v = ddm::Vehicle { mass_kg: base.mass_kg * factor, ..base.clone() };
+        for strategy in [Strategy::MinimumTime, Strategy::ConstantSpeed, Strategy::CoastCruise] {
+            let opts = ddm::SimOptions::default();
+            let own = ddm::simulate(&t, &v, strategy, &opts).unwrap();
+            let with = ddm::simulate_shared(&t, &v, strategy, &opts, &shared).unwrap();
+            assert!(own == with, "mass × {factor}, {}: the shared run differs", strategy.name());
+        }
+    }
+    assert_eq!(shared.len(), t.sections.len(), "one envelope a section, shared by every run");
+}

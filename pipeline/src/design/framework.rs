@@ -220,6 +220,9 @@ pub struct DesignSpace {
     /// is the run's own deepest state). `false`: the per-line model — chargers at
     /// [`charger_sections`] of the design's `stationary_charging_kw`, paid by each train.
     pub network_day: bool,
+    /// The sections' envelopes, built by the first design's run and shared by the rest (they
+    /// depend on the train body, not on its power modules): for `track` only.
+    pub envelopes: ddm::SharedEnvelopes,
 }
 
 /// What evaluating a design gave.
@@ -658,7 +661,7 @@ impl DesignSpace {
             iterations += 1;
             let (vehicle, b) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
             let b = bill.insert(b);
-            match ddm::simulate(&track, &vehicle, Strategy::MinimumTime, &opts) {
+            match ddm::simulate_shared(&track, &vehicle, Strategy::MinimumTime, &opts, &self.envelopes) {
                 Ok(r) => {
                     let balance = ChargeBalance::of(&r, b, plug_in);
                     let fuel_kg = (r.diesel_fuel_l + balance.refill_diesel_l) * diesel_kg_per_l
@@ -1038,6 +1041,7 @@ mod tests {
             components: ComponentCatalog::load(&r.join("config/components.toml")).unwrap(),
             config: DesignConfig::load(&r.join("config/design.toml")).unwrap(),
             network_day: false,
+            envelopes: Default::default(),
         }
     }
 

@@ -143,6 +143,7 @@ pub fn evaluate_line(line: &Line, candidates: &[Candidate], inputs: &Inputs, sup
         components: inputs.components.clone(),
         config: config.clone(),
         network_day: true,
+        envelopes: Default::default(),
     };
     let plain = space(line.track.clone());
     let island = line.island.as_ref().map(|site| space(with_island(&line.track, site, supply_kw)));

@@ -151,6 +151,7 @@ pub fn optimize_track(
         components: inputs.components.clone(),
         config: DesignConfig { service: service.per_train, ..inputs.config.clone() },
         network_day: false,
+        envelopes: Default::default(),
     };
     let o = &inputs.config.optimizer;
     let total = space.catalog.architectures.len()
