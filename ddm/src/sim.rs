@@ -278,8 +278,9 @@ struct Run<'a> {
     series: Option<Timeseries>,
     t: f64,
     s_offset: f64,
-    /// Each step's duration and distance, while a timed search's minimum-time trial drives.
-    trace: Vec<[f64; 2]>,
+    /// Each step's duration, distance and resistance (N), while a timed search's
+    /// minimum-time trial drives.
+    trace: Vec<[f64; 3]>,
 }
 
 /// Drive `track` with `vehicle` under `strategy`.
@@ -501,8 +502,8 @@ impl Run<'_> {
     }
 
     /// Drive one section from standstill to standstill. Returns running time and top speed.
-    /// `TRACE`: keep each step's duration and distance in `trace` (a separate instance, so
-    /// that every other drive carries no trace code).
+    /// `TRACE`: keep each step's duration, distance and resistance in `trace` (a separate
+    /// instance, so that every other drive carries no trace code).
     fn drive<const TRACE: bool>(
         &mut self,
         i: usize,
@@ -576,7 +577,7 @@ impl Run<'_> {
                 );
             }
             if TRACE {
-                self.trace.push([step.dt_s, step.s1 - s]);
+                self.trace.push([step.dt_s, step.s1 - s, step.forces.resistance_n()]);
             }
             t += step.dt_s;
             s = step.s1;
@@ -613,6 +614,7 @@ impl Run<'_> {
         let top = full.top_speed();
         let tolerance = self.opts.time_tolerance_s;
         let band = self.opts.coast_band;
+        let mr = self.vehicle.inertial_mass_kg();
         // Strategy 2: the envelope capped at v_target = p. Strategy 3: accelerate up to
         // p·(1 + band) (the envelope's v_max when that is higher), coast down to v_cruise = p.
         let setup = |p: f64| match strategy {
@@ -665,21 +667,26 @@ impl Run<'_> {
             |p: f64, env: Option<Envelope>, full: Arc<Envelope>| (env.map(Arc::new).unwrap_or(full), setup(p).1);
         // The closest trial: its parameter, signed deviation and envelope.
         let mut best: (f64, f64, Option<Envelope>) = (top, t_min - target_s, None);
-        // Up to three guesses first: the speed at which the minimum-time drive, capped, would
-        // take the track time (`CappedTime`), then the same aimed off by the guesses' errors (a
-        // capped train also accelerates and brakes less; strategy 3 coasts above its cruise
-        // speed), until a late and an early guess bracket the track time. Every trial's
-        // (1/p, T − target); the late one closest to the track time and the early one closest.
+        // Up to three guesses first: the speed at which the minimum-time drive, capped (or for
+        // strategy 3 capped and coasting), would take the track time (`CappedTime`), then the
+        // same aimed off by the guesses' errors (the models leave out that a capped train
+        // accelerates and brakes less), until a late and an early guess bracket the track
+        // time. Every trial's (1/p, T − target); the late one closest to the track time and
+        // the early one closest.
         let mut known = vec![(1.0 / top, t_min - target_s)];
         let (mut late, mut early): (Option<(f64, f64)>, (f64, f64)) = (None, known[0]);
         let mut goal = target_s;
         let mut previous: Option<(f64, f64)> = None;
-        // Strategy 3 coasts down from (1 + band)·v_cruise: it drives as if capped somewhat above
-        // v_cruise [E: a quarter of the band, the fewest trials over the sample tracks].
-        let guess_lift = if strategy == Strategy::CoastCruise && band.is_finite() { 1.0 + 0.25 * band } else { 1.0 };
+        // Strategy 3 coasts down from (1 + band)·v_cruise: its guesses model that coasting on
+        // the same steps (the paper's, coasting from v_max, takes the capped time).
+        let coasting = strategy == Strategy::CoastCruise && band.is_finite();
         for _ in 0..3 {
-            let Some(p) = capped_time.speed_for(goal).map(|c| c / guess_lift).filter(|p| *p > lo_speed && *p < top)
-            else {
+            let guess = if coasting {
+                capped_time.coast_speed_for(goal, band, mr, lo_speed, top)
+            } else {
+                capped_time.speed_for(goal)
+            };
+            let Some(p) = guess.filter(|p| *p > lo_speed && *p < top) else {
                 break;
             };
             let Ok((t, env)) = trial(p) else { break };
@@ -813,21 +820,106 @@ impl Run<'_> {
 }
 
 /// The running time of a section's minimum-time drive were it capped at a speed `c`: each
-/// step at its mean speed v̄, or at `c` where it was faster, T(c) = Σ ds / min(v̄, c). It
-/// leaves out that a capped train accelerates and brakes less, and strategy 3's coasting: a
-/// guess for the timed search to start from, never a result.
+/// step at its mean speed v̄, or at `c` where it was faster, T(c) = Σ ds / min(v̄, c); and
+/// strategy 3's, that drive capped at (1 + band)·p, coasting down to p against each step's
+/// resistance and cruising at p. Both leave out that a capped train accelerates and brakes
+/// less: guesses for the timed search to start from, never a result.
 struct CappedTime {
     /// The steps that moved, by mean speed: (v̄, dt, ds).
     steps: Vec<(f64, f64, f64)>,
+    /// The drive in order, in stretches of at least `STRETCH_M`: (v̄, ds, mean resistance N).
+    stretches: Vec<(f64, f64, f64)>,
 }
 
+/// Strategy 3's model walks the drive in stretches of at least this, m [E: walking every step
+/// cost as much as the trial it saved; over the sample tracks 100 m needs 4.2 trials a
+/// section (every step 4.1, 200 m 4.4, 400 m 5.1)].
+const STRETCH_M: f64 = 100.0;
+
 impl CappedTime {
-    /// From each step's duration and distance.
-    fn new(trace: Vec<[f64; 2]>) -> CappedTime {
-        let mut steps: Vec<(f64, f64, f64)> =
-            trace.into_iter().filter(|[dt, ds]| *dt > 0.0 && *ds > 0.0).map(|[dt, ds]| (ds / dt, dt, ds)).collect();
+    /// From each step's duration, distance and resistance.
+    fn new(trace: Vec<[f64; 3]>) -> CappedTime {
+        let moved: Vec<[f64; 3]> = trace.into_iter().filter(|[dt, ds, _]| *dt > 0.0 && *ds > 0.0).collect();
+        let mut steps: Vec<(f64, f64, f64)> = moved.iter().map(|&[dt, ds, _]| (ds / dt, dt, ds)).collect();
+        let mut stretches: Vec<(f64, f64, f64)> = Vec::new();
+        let (mut t, mut d, mut w) = (0.0, 0.0, 0.0);
+        for [dt, ds, r] in moved {
+            (t, d, w) = (t + dt, d + ds, w + r * ds);
+            if d >= STRETCH_M {
+                stretches.push((d / t, d, w / d));
+                (t, d, w) = (0.0, 0.0, 0.0);
+            }
+        }
+        if d > 0.0 {
+            stretches.push((d / t, d, w / d));
+        }
         steps.sort_by(|x, y| x.0.total_cmp(&y.0));
-        CappedTime { steps }
+        CappedTime { steps, stretches }
+    }
+
+    /// Strategy 3's running time at cruise speed `p`, modelled on the minimum-time drive: up
+    /// to (1 + band)·p along it, coasting down to p against each stretch's resistance, then
+    /// p; never faster than the minimum-time drive.
+    fn coast_time(&self, p: f64, band: f64, mr: f64) -> f64 {
+        let c = p * (1.0 + band);
+        // Phase 0 accelerates (the minimum-time drive up to c), 1 coasts at u, 2 cruises at p.
+        let (mut t, mut phase, mut u) = (0.0, 0u8, 0.0f64);
+        for &(v, ds, r) in &self.stretches {
+            let speed = match phase {
+                0 => {
+                    if v >= c {
+                        phase = 1;
+                        u = c;
+                    }
+                    v.min(c)
+                }
+                1 => {
+                    u = (u - r / mr * ds / u.max(0.1)).min(c);
+                    if u <= p {
+                        phase = 2;
+                        u = p;
+                    }
+                    v.min(u)
+                }
+                _ => v.min(p),
+            };
+            t += ds / speed.max(0.01);
+        }
+        t
+    }
+
+    /// The cruise speed in (lo, hi) at which `coast_time` is `t_s`: Illinois false position
+    /// on 1/p (the modelled time is nearly linear in it), to 0.01 s of modelled time.
+    fn coast_speed_for(&self, t_s: f64, band: f64, mr: f64, lo: f64, hi: f64) -> Option<f64> {
+        let f = |q: f64| self.coast_time(1.0 / q, band, mr) - t_s;
+        let (mut a, mut fa) = (1.0 / lo, f(1.0 / lo));
+        let (mut b, mut fb) = (1.0 / hi, f(1.0 / hi));
+        if !(fa > 0.0 && fb < 0.0) {
+            return None;
+        }
+        let mut side = 0i8;
+        let mut c = b;
+        for _ in 0..16 {
+            c = b - fb * (b - a) / (fb - fa);
+            let fc = f(c);
+            if fc.abs() < 0.01 {
+                break;
+            }
+            if fc < 0.0 {
+                (b, fb) = (c, fc);
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            } else {
+                (a, fa) = (c, fc);
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        Some(1.0 / c)
     }
 
     /// The cap at which the capped drive takes `t_s`; `None` where no cap does (`t_s` at or
