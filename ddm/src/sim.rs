@@ -630,10 +630,13 @@ impl Run<'_> {
         let mut trial = |p: f64| -> Result<(f64, Option<Envelope>), RunError> {
             let mut scratch = em.what_if();
             let (cap, params) = setup(p);
-            let env = match full.capped(cap) {
-                _ if cap >= top => None,
-                Some(capped) => Some(capped),
-                None => Some(self.envelope(i, profile, cap)?),
+            let env = if cap >= top {
+                None
+            } else {
+                match full.capped(cap) {
+                    Some(capped) => Some(capped),
+                    None => Some(self.envelope(i, profile, cap)?),
+                }
             };
             let env_used = env.as_ref().unwrap_or(&full);
             let driven = if first.replace(false) {

@@ -206,7 +206,7 @@ impl TrackGraph {
 
     /// The edges leaving node `a`.
     pub fn out(&self, a: usize) -> &[Edge] {
-        &self.edges[self.out_start[a] as usize..self.out_start[a + 1] as usize]
+        &self.edges[self.out_ids(a)]
     }
 
     /// The router states (edge indices) leaving node `a`.

@@ -101,12 +101,12 @@ pub struct TrainRoute {
     pub opening_hours: Option<String>,
 }
 
-/// What the OSM stage hands to routing.
 /// Maps and sets keyed by OSM ids, hashed with foldhash rather than std's SipHash: ids are no
 /// adversary's choice, and an extract asks tens of millions of look-ups.
 pub type IdMap<V> = HashMap<i64, V, foldhash::fast::RandomState>;
 pub type IdSet = HashSet<i64, foldhash::fast::RandomState>;
 
+/// What the OSM stage hands to routing.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RailNetwork {
     pub ways: Vec<RailWay>,
