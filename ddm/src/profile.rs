@@ -159,11 +159,11 @@ impl SectionProfile {
         i
     }
 
-    /// Altitude relative to the start and ∫ curve resistance ds at `x`; continued with the end
-    /// subsections' values beyond the ends.
+    /// Altitude relative to the start and ∫ curve resistance ds at `x` in subsection `i` (the
+    /// one containing `x`; the end subsections continue beyond the ends).
     #[inline]
-    fn cumulative_at(&self, x: f64, hint: &std::cell::Cell<usize>) -> (f64, f64) {
-        let c = &self.cells[self.index_with(x, hint)];
+    fn cumulative_in(&self, i: usize, x: f64) -> (f64, f64) {
+        let c = &self.cells[i];
         let dx = x - c.start;
         (c.altitude + c.inclination * dx, c.curve_cum + c.curve_permille * dx)
     }
@@ -176,8 +176,14 @@ impl SectionProfile {
             let i = self.index_at(head);
             return (self.inclination[i], self.curve_permille[i]);
         }
-        let (h1, c1) = self.cumulative_at(head, &self.hint);
-        let (h0, c0) = self.cumulative_at(head - l, &self.tail_hint);
+        let (i1, i0) = (self.index_with(head, &self.hint), self.index_with(head - l, &self.tail_hint));
+        // The whole train on one subsection: its own values, exactly (as the difference of the
+        // cumulative values would give them only to rounding).
+        if i1 == i0 {
+            return (self.cells[i1].inclination, self.cells[i1].curve_permille);
+        }
+        let (h1, c1) = self.cumulative_in(i1, head);
+        let (h0, c0) = self.cumulative_in(i0, head - l);
         ((h1 - h0) / l, (c1 - c0) / l)
     }
 
