@@ -159,6 +159,42 @@ pub struct Step {
     pub arrived: bool,
 }
 
+/// A step of steady cruise, kept to be repeated. Where the envelope is level at the train's
+/// speed, the whole train stands on one subsection (so the gradient and curvature under it are
+/// that subsection's own) and the bus offers the same power, a step on the envelope has the same
+/// forces wherever it starts: the driver repeats the kept step instead of evaluating it again.
+///
+/// Invariant: a kept step is valid for any start `s0 ≥ from` with `s0 + reach < until`, at the
+/// same speed, step length, power and phase — a repeated step is bit for bit the step
+/// [`Adc::step`] would take there (a test drives every vehicle and strategy both ways).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Steady {
+    kept: Option<Step>,
+    v: f64,
+    dt: f64,
+    power_w: f64,
+    phase: DriverPhase,
+    from: f64,
+    /// How far ahead of its start a step looks (the free step's predicted end), m.
+    reach: f64,
+    until: f64,
+}
+
+impl Steady {
+    /// Whether the kept step is the step the driver would take from `(s0, v0)` with this step
+    /// length, power and phase.
+    #[inline]
+    pub fn holds(&self, s0: f64, v0: f64, dt: f64, power_w: f64, phase: &DriverPhase) -> bool {
+        self.kept.is_some()
+            && v0 == self.v
+            && dt == self.dt
+            && power_w == self.power_w
+            && *phase == self.phase
+            && s0 >= self.from
+            && s0 + self.reach < self.until
+    }
+}
+
 /// Everything the driver needs to drive one section.
 pub struct Adc<'a> {
     pub vehicle: &'a Vehicle,
@@ -241,6 +277,40 @@ impl Adc<'_> {
     /// One step of nominal length `dt` from `(s0, v0)`; `power_w` is the traction power the
     /// energy system can feed at the wheel this step.
     pub fn step(&self, s0: f64, v0: f64, dt: f64, power_w: f64, phase: &mut DriverPhase) -> Step {
+        self.step_noting(s0, v0, dt, power_w, phase, None)
+    }
+
+    /// [`step`](Self::step), repeating the kept step of a steady cruise where it holds and
+    /// keeping a new one where this step is one.
+    pub fn step_steady(
+        &self,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        power_w: f64,
+        phase: &mut DriverPhase,
+        steady: &mut Steady,
+    ) -> Step {
+        if let Some(kept) = steady.kept
+            && steady.holds(s0, v0, dt, power_w, phase)
+        {
+            // As the envelope-following step computes them with v1 = v0.
+            let s1 = (s0 + 0.5 * (v0 + v0) * dt).min(self.profile.length_m);
+            return Step { s1, ..kept };
+        }
+        self.step_noting(s0, v0, dt, power_w, phase, Some(steady))
+    }
+
+    #[inline(always)]
+    fn step_noting(
+        &self,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        power_w: f64,
+        phase: &mut DriverPhase,
+        steady: Option<&mut Steady>,
+    ) -> Step {
         let mr = self.vehicle.inertial_mass_kg();
         let len = self.profile.length_m;
         let cruise = self.params.cruise_mps;
@@ -272,7 +342,8 @@ impl Adc<'_> {
         // section starting with a slow zone still coasts (and a cruise speed just below a
         // restriction's does not end the acceleration there, which made the running time jump
         // by many seconds as v_cruise crossed the restriction's speed).
-        if !phase.coasting && !phase.cruising && cruise.is_finite() && v0 > cruise {
+        let restricted = !phase.coasting && !phase.cruising && cruise.is_finite() && v0 > cruise;
+        if restricted {
             let reach = self.envelope.speed_at(sp);
             if reach >= self.envelope.peak_ahead(sp) * (1.0 - 1e-9) {
                 phase.coasting = true;
@@ -338,7 +409,30 @@ impl Adc<'_> {
         } else {
             DrivingState::Coast
         };
-        Step { dt_s: dt, s1, v1, forces, state, arrived: s1 >= len && v1 <= 1e-6 }
+        let step = Step { dt_s: dt, s1, v1, forces, state, arrived: s1 >= len && v1 <= 1e-6 };
+        // A steady cruise: on the envelope at the speed it started with. Every value this step
+        // read is the same from any start while the envelope stays level, the train on its
+        // subsection and the stop out of reach, as far ahead as this step looked (the free
+        // step's predicted end; the position of the step's end is the only thing that moves).
+        if let Some(steady) = steady {
+            steady.kept = None;
+            if v1 == v0 && !restricted && sp < len {
+                let until = self.profile.uniform_until(s0).map(|u| u.min(self.envelope.level_until(s0)).min(len));
+                if let Some(until) = until.filter(|&u| u > sp + 1.0) {
+                    *steady = Steady {
+                        kept: Some(step),
+                        v: v0,
+                        dt,
+                        power_w,
+                        phase: *phase,
+                        from: s0,
+                        reach: sp - s0 + 1.0,
+                        until,
+                    };
+                }
+            }
+        }
+        step
     }
 }
 

@@ -32,6 +32,9 @@ pub struct Envelope {
     /// The highest v² at or after each node, computed the first time it is asked for
     /// ([`peak_ahead`](Self::peak_ahead)).
     peak_v2: std::sync::OnceLock<Vec<f64>>,
+    /// For each node, the first node after it with another v² (the node count at the end),
+    /// computed the first time it is asked for ([`level_until`](Self::level_until)).
+    level_end: std::sync::OnceLock<Vec<u32>>,
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -189,6 +192,7 @@ impl Envelope {
             cap_mps: f64::INFINITY,
             constant_mps2: constant,
             peak_v2: Default::default(),
+            level_end: Default::default(),
         })
     }
 
@@ -210,6 +214,7 @@ impl Envelope {
             cap_mps: cap_mps.min(self.cap_mps),
             constant_mps2: self.constant_mps2,
             peak_v2: Default::default(),
+            level_end: Default::default(),
         })
     }
 
@@ -226,6 +231,31 @@ impl Envelope {
         });
         let i = ((s / self.ds).max(0.0).ceil() as usize).min(peak.len() - 1);
         peak[i].max(0.0).sqrt()
+    }
+
+    /// How far ahead of `s` the envelope stays level at the speed it has at `s`: every head
+    /// position from `s` to the returned one (exclusive) has `speed_at` bit for bit the same
+    /// as at `s` (`INFINITY`: to the end and beyond; `s` itself: not level at `s`).
+    pub fn level_until(&self, s: f64) -> f64 {
+        let end = self.level_end.get_or_init(|| {
+            let n = self.v2.len();
+            let mut end = vec![n as u32; n];
+            for i in (0..n.saturating_sub(1)).rev() {
+                end[i] = if self.v2[i + 1] == self.v2[i] { end[i + 1] } else { (i + 1) as u32 };
+            }
+            end
+        });
+        let (i, _) = self.locate(s);
+        // A head between nodes m and m + 1 reads both: level while m + 1 is still in the run.
+        let k = end[i] as usize;
+        if k <= i + 1 {
+            s
+        } else if k == self.v2.len() {
+            f64::INFINITY
+        } else {
+            // A hair short of node k − 1, so that no rounding of `s / ds` reaches node k.
+            ((k - 1) as f64 - 1e-6) * self.ds
+        }
     }
 
     #[inline]

@@ -187,6 +187,15 @@ impl SectionProfile {
         ((h1 - h0) / l, (c1 - c0) / l)
     }
 
+    /// Where the train whose head is at `head` lies within one subsection (or the train has no
+    /// length): the position up to which its head can move on with [`train_mean`](Self::train_mean)
+    /// bit for bit the same (the subsection's end; `INFINITY` for the last). `None` where it
+    /// spans a boundary, as the mean then changes with every metre.
+    pub fn uniform_until(&self, head: f64) -> Option<f64> {
+        let c = &self.cells[self.index_at(head)];
+        (c.lo <= head - self.train_length_m.max(0.0)).then_some(c.hi)
+    }
+
     /// The lowest and highest inclination (ratio) and the highest curve resistance (‰) of any
     /// subsection, lead-in included: every average over the train lies within them.
     pub fn gradient_bounds(&self) -> (f64, f64, f64) {

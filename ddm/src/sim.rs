@@ -2,7 +2,7 @@
 //! manager feeding the propulsion unit; the result is a [`RunResult`] with per-section and
 //! per-module energy books and, if asked, the full time series.
 
-use crate::driver::{Adc, DriveParams, DriverPhase, DrivingState, Strategy};
+use crate::driver::{Adc, DriveParams, DriverPhase, DrivingState, Steady, Strategy};
 use crate::envelope::{BrakeRule, Envelope, SharedEnvelopes};
 use crate::physics::{G, KMH};
 use crate::power::{Books, EnergyManager, ModuleKind, ModuleTotals, StepContext};
@@ -517,13 +517,14 @@ impl Run<'_> {
         let adc = Adc { vehicle, profile, envelope, params };
         let dt = self.opts.dt_s;
         let mut phase = DriverPhase::default();
+        let mut steady = Steady::default();
         let (mut s, mut v, mut t, mut vmax) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         // A generous cap: ten times the time at 1 m/s would take.
         let max_steps = (10.0 * profile.length_m / dt).max(10_000.0) as usize;
         for _ in 0..max_steps {
             let ctx = Self::context(profile, s, v, dt);
             let power = em.traction_limit_w(&ctx);
-            let step = adc.step(s, v, dt, power, &mut phase);
+            let step = adc.step_steady(s, v, dt, power, &mut phase, &mut steady);
             if step.v1 <= 0.0 && !step.arrived && v <= 0.0 {
                 // Nothing to drive with is not a stall: the power system feeds nothing here.
                 if power <= 0.0 {

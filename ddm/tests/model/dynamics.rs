@@ -155,3 +155,62 @@ fn leaving_a_station_the_tail_still_feels_the_section_it_came_from() {
     }
     assert!(leaving.iter().any(|&i| s.v_mps[i] * 3.6 > 60.0), "it speeds up once the tail is clear");
 }
+
+#[test]
+fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
+    // `Adc::step_steady` repeats a kept step of steady cruise instead of evaluating it. Drive
+    // every section of the validation line and of a line of short subsections (the train
+    // spanning a boundary every few steps, a restriction, gradients), with every vehicle, under
+    // the three strategies' envelopes, both ways: every step must be bit for bit the same, and
+    // most cruise steps repeated. The power the bus offers drops for a while now and then, as
+    // a storage's limits do, which must end a kept step.
+    let mut short = Vec::new();
+    for k in 0..60 {
+        let kmh = if k == 31 { 60.0 } else { 120.0 };
+        short.push(sub(90.0 + 13.0 * (k % 7) as f64, [0.0, 4.0, -6.0, 12.0][k % 4], kmh));
+    }
+    let tracks = [ulm_track(), track(vec![short.clone(), short])];
+    let mut names: Vec<_> = std::fs::read_dir(root().join("config/vehicles"))
+        .unwrap()
+        .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let (mut steps, mut repeated, mut cruise) = (0usize, 0usize, 0usize);
+    for name in &names {
+        let v = vehicle(name);
+        for t in &tracks {
+            for i in 0..t.sections.len() {
+                let profile = SectionProfile::with_lead_in(&t.sections[..i], &t.sections[i], v.length_m);
+                let full =
+                    Envelope::build(&profile, &v, f64::INFINITY, 2.0, ddm::envelope::BrakeRule::Service).unwrap();
+                let top = full.top_speed();
+                let min_time = (None, f64::INFINITY);
+                let constant = (full.capped(0.7 * top), f64::INFINITY);
+                let coast = (full.capped(1.25 * 0.6 * top), 0.6 * top);
+                for (capped, cruise_mps) in [min_time, constant, coast] {
+                    let envelope = capped.as_ref().unwrap_or(&full);
+                    let params = ddm::driver::DriveParams { cruise_mps, traction_share: 1.0 };
+                    let adc = ddm::driver::Adc { vehicle: &v, profile: &profile, envelope, params };
+                    let (mut phase, mut phase_steady) = (Default::default(), Default::default());
+                    let mut steady = ddm::driver::Steady::default();
+                    let (mut s, mut speed) = (0.0, 0.0);
+                    for k in 0..20_000 {
+                        let power = if k % 97 < 9 { 0.5 * v.max_power_w } else { v.max_power_w };
+                        repeated += usize::from(steady.holds(s, speed, 1.0, power, &phase_steady));
+                        let a = adc.step(s, speed, 1.0, power, &mut phase);
+                        let b = adc.step_steady(s, speed, 1.0, power, &mut phase_steady, &mut steady);
+                        assert_eq!(a, b, "{name}, section {i}, step {k} from {s} m at {speed} m/s");
+                        assert_eq!(phase, phase_steady);
+                        steps += 1;
+                        cruise += usize::from(a.state == ddm::DrivingState::Cruise);
+                        (s, speed) = (a.s1, a.v1);
+                        if a.arrived {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(repeated * 2 > cruise, "{repeated} of {cruise} cruise steps repeated ({steps} steps)");
+}
