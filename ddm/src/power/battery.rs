@@ -37,6 +37,9 @@ pub struct Battery {
     /// the ends extended flat: what `apply` solves on exactly.
     segments: Vec<(f64, f64, f64, f64)>,
     dcdc: f64,
+    /// The efficiency at the largest discharge and charge power: the limits' usual case (the
+    /// cells far from empty and full), worked out once.
+    efficiency_at_max: (f64, f64),
     mass_kg: f64,
     volume_m3: f64,
     pub state: BatteryState,
@@ -58,7 +61,7 @@ impl Battery {
             }
             segments.push((xn, f64::INFINITY, en, 0.0));
         }
-        Battery {
+        let mut battery = Battery {
             segments,
             capacity_j: f.capacity_kwh * 3.6e6,
             capacity_wh: f.capacity_kwh * 1e3,
@@ -71,8 +74,12 @@ impl Battery {
             mass_kg: f.mass_kg,
             volume_m3: f.volume_m3,
             state: BatteryState { soc: f.soc_initial, ..Default::default() },
+            efficiency_at_max: (1.0, 1.0),
             history: History::new(BatteryState::COLUMNS),
-        }
+        };
+        battery.efficiency_at_max =
+            (battery.cell_efficiency(battery.max_discharge_w), battery.cell_efficiency(battery.max_charge_w));
+        battery
     }
 
     pub fn soc_window(&self) -> (f64, f64) {
@@ -136,9 +143,11 @@ impl PowerModule for Battery {
         // A hair inside the limits, so that the efficiency fixed point in `apply` cannot
         // carry the cells past them.
         const INSIDE: f64 = 1.0 - 1e-9;
+        let eta_out = if out_cell == self.max_discharge_w { self.efficiency_at_max.0 } else { self.cell_efficiency(out_cell) };
+        let eta_in = if in_cell == self.max_charge_w { self.efficiency_at_max.1 } else { self.cell_efficiency(in_cell) };
         Limits {
-            max_out_w: out_cell * self.cell_efficiency(out_cell) * INSIDE,
-            max_in_w: in_cell / self.cell_efficiency(in_cell) * INSIDE,
+            max_out_w: out_cell * eta_out * INSIDE,
+            max_in_w: in_cell / eta_in * INSIDE,
             min_out_w: 0.0,
         }
     }
