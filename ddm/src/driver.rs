@@ -178,7 +178,14 @@ pub struct Steady {
     /// How far ahead of its start a step looks (the free step's predicted end), m.
     reach: f64,
     until: f64,
+    /// The envelope is level from `level.0` to `level.1` (the last look; a `Steady` serves
+    /// one envelope, one section's drive).
+    level: (f64, f64),
 }
+
+/// How many grid nodes ahead a steady cruise looks for the end of the level envelope at once
+/// (2 km on the default grid; looked again from there).
+const LEVEL_LOOK_NODES: usize = 1024;
 
 impl Steady {
     /// Whether the kept step is the step the driver would take from `(s0, v0)` with this step
@@ -417,7 +424,13 @@ impl Adc<'_> {
         if let Some(steady) = steady {
             steady.kept = None;
             if v1 == v0 && !restricted && sp < len {
-                let until = self.profile.uniform_until(s0).map(|u| u.min(self.envelope.level_until(s0)).min(len));
+                let level = if steady.level.0 <= s0 && s0 < steady.level.1 {
+                    steady.level
+                } else {
+                    (s0, self.envelope.level_until(s0, LEVEL_LOOK_NODES))
+                };
+                steady.level = level;
+                let until = self.profile.uniform_until(s0).map(|u| u.min(level.1).min(len));
                 if let Some(until) = until.filter(|&u| u > sp + 1.0) {
                     *steady = Steady {
                         kept: Some(step),
@@ -428,6 +441,7 @@ impl Adc<'_> {
                         from: s0,
                         reach: sp - s0 + 1.0,
                         until,
+                        level,
                     };
                 }
             }

@@ -32,9 +32,6 @@ pub struct Envelope {
     /// The highest v² at or after each node, computed the first time it is asked for
     /// ([`peak_ahead`](Self::peak_ahead)).
     peak_v2: std::sync::OnceLock<Vec<f64>>,
-    /// For each node, the first node after it with another v² (the node count at the end),
-    /// computed the first time it is asked for ([`level_until`](Self::level_until)).
-    level_end: std::sync::OnceLock<Vec<u32>>,
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -192,7 +189,6 @@ impl Envelope {
             cap_mps: f64::INFINITY,
             constant_mps2: constant,
             peak_v2: Default::default(),
-            level_end: Default::default(),
         })
     }
 
@@ -214,7 +210,6 @@ impl Envelope {
             cap_mps: cap_mps.min(self.cap_mps),
             constant_mps2: self.constant_mps2,
             peak_v2: Default::default(),
-            level_end: Default::default(),
         })
     }
 
@@ -233,24 +228,21 @@ impl Envelope {
         peak[i].max(0.0).sqrt()
     }
 
-    /// How far ahead of `s` the envelope stays level at the speed it has at `s`: every head
-    /// position from `s` to the returned one (exclusive) has `speed_at` bit for bit the same
-    /// as at `s` (`INFINITY`: to the end and beyond; `s` itself: not level at `s`).
-    pub fn level_until(&self, s: f64) -> f64 {
-        let end = self.level_end.get_or_init(|| {
-            let n = self.v2.len();
-            let mut end = vec![n as u32; n];
-            for i in (0..n.saturating_sub(1)).rev() {
-                end[i] = if self.v2[i + 1] == self.v2[i] { end[i + 1] } else { (i + 1) as u32 };
-            }
-            end
-        });
+    /// How far ahead of `s` the envelope stays level at the speed it has at `s`, looking at most
+    /// `nodes` grid nodes ahead: every head position from `s` to the returned one (exclusive)
+    /// has `speed_at` bit for bit the same as at `s` (`INFINITY`: to the end and beyond; `s`
+    /// itself: not level at `s`).
+    pub fn level_until(&self, s: f64, nodes: usize) -> f64 {
         let (i, _) = self.locate(s);
+        let n = self.v2.len();
+        let last = (i + 1).saturating_add(nodes).min(n);
+        let level = self.v2[i];
+        // k: the first node after i with another v², or `last`.
+        let k = (i + 1..last).find(|&k| self.v2[k] != level).unwrap_or(last);
         // A head between nodes m and m + 1 reads both: level while m + 1 is still in the run.
-        let k = end[i] as usize;
         if k <= i + 1 {
             s
-        } else if k == self.v2.len() {
+        } else if k == n {
             f64::INFINITY
         } else {
             // A hair short of node k − 1, so that no rounding of `s / ds` reaches node k.
