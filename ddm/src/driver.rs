@@ -177,6 +177,13 @@ pub struct Steady {
     from: f64,
     /// How far ahead of its start a step looks (the free step's predicted end), m.
     reach: f64,
+    /// What the step's outcome turned on, for a power other than its own: the resistance at
+    /// its start (the free step's), the envelope's speed, the mean speed and the force needed
+    /// to follow the envelope (below max effort, the force does not depend on the power).
+    resistance_n: f64,
+    envelope_mps: f64,
+    mean_mps: f64,
+    needed_n: f64,
     until: f64,
     /// The envelope is level from `level.0` to `level.1` (the last look; a `Steady` serves
     /// one envelope, one section's drive).
@@ -188,17 +195,8 @@ pub struct Steady {
 const LEVEL_LOOK_NODES: usize = 1024;
 
 impl Steady {
-    /// Whether the kept step is the step the driver would take from `(s0, v0)` with this step
-    /// length, power and phase.
-    #[inline]
-    pub fn holds(&self, s0: f64, v0: f64, dt: f64, power_w: f64, phase: &DriverPhase) -> bool {
-        self.kept.is_some()
-            && v0 == self.v
-            && dt == self.dt
-            && power_w == self.power_w
-            && *phase == self.phase
-            && s0 >= self.from
-            && s0 + self.reach < self.until
+    fn holds_at(&self, s0: f64, v0: f64, dt: f64, phase: &DriverPhase) -> bool {
+        self.kept.is_some() && v0 == self.v && dt == self.dt && *phase == self.phase && s0 >= self.from
     }
 }
 
@@ -299,13 +297,33 @@ impl Adc<'_> {
         steady: &mut Steady,
     ) -> Step {
         if let Some(kept) = steady.kept
-            && steady.holds(s0, v0, dt, power_w, phase)
+            && self.repeats(steady, s0, v0, dt, power_w, phase)
         {
             // As the envelope-following step computes them with v1 = v0.
             let s1 = (s0 + 0.5 * (v0 + v0) * dt).min(self.profile.length_m);
             return Step { s1, ..kept };
         }
         self.step_noting(s0, v0, dt, power_w, phase, Some(steady))
+    }
+
+    /// Whether the step from `(s0, v0)` with this step length, power and phase is the kept one.
+    /// At another power, it is where the free step still overshoots the envelope and max
+    /// effort still exceeds the force needed to follow it (the two places the power enters).
+    #[inline]
+    pub fn repeats(&self, steady: &Steady, s0: f64, v0: f64, dt: f64, power_w: f64, phase: &DriverPhase) -> bool {
+        if !steady.holds_at(s0, v0, dt, phase) {
+            return false;
+        }
+        if power_w == steady.power_w {
+            return s0 + steady.reach < steady.until;
+        }
+        // The free step's prediction, as `predict` computes it.
+        let traction_n = if phase.coasting { 0.0 } else { self.max_traction_n(v0, power_w) };
+        let a0 = (traction_n - steady.resistance_n) / self.vehicle.inertial_mass_kg();
+        let vp = (v0 + a0 * dt).max(0.0);
+        vp > steady.envelope_mps
+            && s0 + 0.5 * (v0 + vp) * dt + 1.0 < steady.until
+            && steady.needed_n <= self.max_traction_n(steady.mean_mps, power_w)
     }
 
     #[inline(always)]
@@ -401,9 +419,10 @@ impl Adc<'_> {
         }
         let vm = 0.5 * (v0 + v1);
         let r = self.resistances(vm, 0.5 * (s0 + s1));
-        let needed = mr * (v1 - v0) / dt + r.resistance_n();
-        let needed = needed.min(self.max_traction_n(vm, power_w));
+        let needed_n = mr * (v1 - v0) / dt + r.resistance_n();
+        let needed = needed_n.min(self.max_traction_n(vm, power_w));
         let forces = split_force(needed, r);
+        let envelope_mps = v1;
         // Recompute v1 from the force actually applied (differs only when traction is short).
         let v1 = (v0 + (forces.traction_n - forces.brake_n - r.resistance_n()) / mr * dt).max(0.0);
         let s1 = (s0 + 0.5 * (v0 + v1) * dt).min(len);
@@ -440,6 +459,10 @@ impl Adc<'_> {
                         phase: *phase,
                         from: s0,
                         reach: sp - s0 + 1.0,
+                        resistance_n: f0.resistance_n(),
+                        envelope_mps,
+                        mean_mps: vm,
+                        needed_n,
                         until,
                         level,
                     };

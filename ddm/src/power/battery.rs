@@ -143,13 +143,11 @@ impl PowerModule for Battery {
         // A hair inside the limits, so that the efficiency fixed point in `apply` cannot
         // carry the cells past them.
         const INSIDE: f64 = 1.0 - 1e-9;
-        let eta_out = if out_cell == self.max_discharge_w { self.efficiency_at_max.0 } else { self.cell_efficiency(out_cell) };
-        let eta_in = if in_cell == self.max_charge_w { self.efficiency_at_max.1 } else { self.cell_efficiency(in_cell) };
-        Limits {
-            max_out_w: out_cell * eta_out * INSIDE,
-            max_in_w: in_cell / eta_in * INSIDE,
-            min_out_w: 0.0,
-        }
+        let eta_out =
+            if out_cell == self.max_discharge_w { self.efficiency_at_max.0 } else { self.cell_efficiency(out_cell) };
+        let eta_in =
+            if in_cell == self.max_charge_w { self.efficiency_at_max.1 } else { self.cell_efficiency(in_cell) };
+        Limits { max_out_w: out_cell * eta_out * INSIDE, max_in_w: in_cell / eta_in * INSIDE, min_out_w: 0.0 }
     }
 
     fn apply(&mut self, bus_w: f64, ctx: &StepContext) -> Flow {

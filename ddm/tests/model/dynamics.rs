@@ -162,8 +162,9 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
     // every section of the validation line and of a line of short subsections (the train
     // spanning a boundary every few steps, a restriction, gradients), with every vehicle, under
     // the three strategies' envelopes, both ways: every step must be bit for bit the same, and
-    // most cruise steps repeated. The power the bus offers drops for a while now and then, as
-    // a storage's limits do, which must end a kept step.
+    // most cruise steps repeated. The power the bus offers changes every step, as a storage's
+    // or a fuel cell's limits do: a kept step holds at another power only where the power does
+    // not bind.
     let mut short = Vec::new();
     for k in 0..60 {
         let kmh = if k == 31 { 60.0 } else { 120.0 };
@@ -195,8 +196,13 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
                     let mut steady = ddm::driver::Steady::default();
                     let (mut s, mut speed) = (0.0, 0.0);
                     for k in 0..20_000 {
-                        let power = if k % 97 < 9 { 0.5 * v.max_power_w } else { v.max_power_w };
-                        repeated += usize::from(steady.holds(s, speed, 1.0, power, &phase_steady));
+                        // The power changes every step, mostly by up to a fifth, and for a while
+                        // now and then between a fifth and all of it.
+                        let wide = k % 97 < 19;
+                        let share = if wide { 0.2 } else { 0.8 }
+                            + if wide { 0.8 } else { 0.2 } * ((k * 7919) % 13) as f64 / 12.0;
+                        let power = share * v.max_power_w;
+                        repeated += usize::from(adc.repeats(&steady, s, speed, 1.0, power, &phase_steady));
                         let a = adc.step(s, speed, 1.0, power, &mut phase);
                         let b = adc.step_steady(s, speed, 1.0, power, &mut phase_steady, &mut steady);
                         assert_eq!(a, b, "{name}, section {i}, step {k} from {s} m at {speed} m/s");
