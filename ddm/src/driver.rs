@@ -326,6 +326,8 @@ impl Adc<'_> {
             && steady.needed_n <= self.max_traction_n(steady.mean_mps, power_w)
     }
 
+    /// [`step`](Self::step), keeping the step in `steady` (when given) where it is one of a
+    /// steady cruise.
     #[inline(always)]
     fn step_noting(
         &self,
