@@ -165,20 +165,29 @@ impl Envelope {
         let mut v2: Vec<f64> = limit.iter().map(|v| v * v).collect();
         v2[n - 1] = 0.0;
         let constant = if shortcut { constant_deceleration(vehicle, profile, top, brake) } else { None };
-        for i in (0..n - 1).rev() {
-            let next = v2[i + 1];
-            // Where even the weakest braking the driver may rely on (0.02 m/s²) stays above
-            // the limit, the limit holds and nothing needs evaluating.
-            if let Some(a) = constant {
-                if next + 2.0 * 0.02 * ds < v2[i] {
-                    v2[i] = v2[i].min(next + 2.0 * a * ds);
+        // Where even the weakest braking the driver may rely on (0.02 m/s²) stays above the
+        // limit, the limit holds and nothing needs evaluating.
+        let weakest = 2.0 * 0.02 * ds;
+        if let Some(a) = constant {
+            // The same sweep with one deceleration: the node after carried along, no look-up.
+            let step = 2.0 * a * ds;
+            let mut next = v2[n - 1];
+            for v in v2[..n - 1].iter_mut().rev() {
+                if next + weakest < *v {
+                    *v = v.min(next + step);
                 }
-            } else if next + 2.0 * 0.02 * ds < v2[i] {
-                let s = (i + 1) as f64 * ds;
-                let a = braking_deceleration(vehicle, profile, next.sqrt(), s, brake);
-                match a {
-                    Some(a) => v2[i] = v2[i].min(next + 2.0 * a * ds),
-                    None => return Err(impossible(vehicle, profile, s)),
+                next = *v;
+            }
+        } else {
+            for i in (0..n - 1).rev() {
+                let next = v2[i + 1];
+                if next + weakest < v2[i] {
+                    let s = (i + 1) as f64 * ds;
+                    let a = braking_deceleration(vehicle, profile, next.sqrt(), s, brake);
+                    match a {
+                        Some(a) => v2[i] = v2[i].min(next + 2.0 * a * ds),
+                        None => return Err(impossible(vehicle, profile, s)),
+                    }
                 }
             }
         }
