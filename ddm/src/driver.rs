@@ -178,11 +178,11 @@ pub struct Steady {
     /// How far ahead of its start a step looks (the free step's predicted end), m.
     reach: f64,
     /// What the step's outcome turned on, for a power other than its own: the resistance at
-    /// its start (the free step's), the envelope's speed, the mean speed and the force needed
-    /// to follow the envelope (below max effort, the force does not depend on the power).
+    /// its start (the free step's), the envelope's speed (the step's mean speed is that of it
+    /// and `v`) and the force needed to follow the envelope (below max effort, the force does
+    /// not depend on the power).
     resistance_n: f64,
     envelope_mps: f64,
-    mean_mps: f64,
     needed_n: f64,
     until: f64,
     /// The envelope is level from `level.0` to `level.1` (the last look; a `Steady` serves
@@ -323,7 +323,7 @@ impl Adc<'_> {
         let vp = (v0 + a0 * dt).max(0.0);
         vp > steady.envelope_mps
             && s0 + 0.5 * (v0 + vp) * dt + 1.0 < steady.until
-            && steady.needed_n <= self.max_traction_n(steady.mean_mps, power_w)
+            && steady.needed_n <= self.max_traction_n(0.5 * (v0 + steady.envelope_mps), power_w)
     }
 
     /// [`step`](Self::step), keeping the step in `steady` (when given) where it is one of a
@@ -463,7 +463,6 @@ impl Adc<'_> {
                         reach: sp - s0 + 1.0,
                         resistance_n: f0.resistance_n(),
                         envelope_mps,
-                        mean_mps: vm,
                         needed_n,
                         until,
                         level,
