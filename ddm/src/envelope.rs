@@ -169,14 +169,26 @@ impl Envelope {
         // limit, the limit holds and nothing needs evaluating.
         let weakest = 2.0 * 0.02 * ds;
         if let Some(a) = constant {
-            // The same sweep with one deceleration: the node after carried along, no look-up.
+            // The same sweep with one deceleration, no look-up. With `step ≥ weakest` (the
+            // shortcut's deceleration is at least the weakest braking) the sweep's node is
+            // min(v², next + step) wherever it looks — where next + weakest ≥ v², next + step
+            // is too, floating point being monotone — so a node changes only where
+            // next + step < v². Away from a braking curve the node after is its own limit, so
+            // the test needs no node before it: the search for where a curve starts is a
+            // scan without a chain of dependent steps, and only the curve itself, from its
+            // start back to where it meets the limit, is swept node by node. Bit for bit the
+            // one sweep.
             let step = 2.0 * a * ds;
-            let mut next = v2[n - 1];
-            for v in v2[..n - 1].iter_mut().rev() {
-                if next + weakest < *v {
-                    *v = v.min(next + step);
+            debug_assert!(step >= weakest);
+            let mut j = n - 1;
+            while let Some(start) = v2[..=j].windows(2).rposition(|w| w[1] + step < w[0]) {
+                let mut k = start;
+                v2[k] = v2[k + 1] + step;
+                while k > 0 && v2[k] + step < v2[k - 1] {
+                    k -= 1;
+                    v2[k] = v2[k + 1] + step;
                 }
-                next = *v;
+                j = k;
             }
         } else {
             for i in (0..n - 1).rev() {
