@@ -29,9 +29,12 @@ pub struct Envelope {
     /// The braking curves were drawn at this one deceleration throughout (the shortcut of
     /// `constant_deceleration`): then the envelope under a lower cap is this one capped.
     constant_mps2: Option<f64>,
-    /// The highest v² at or after each node, computed the first time it is asked for
-    /// ([`peak_ahead`](Self::peak_ahead)).
-    peak_v2: std::sync::OnceLock<Vec<f64>>,
+    /// The highest v² at or after each node of the envelope as built (before `cap_mps`),
+    /// computed the first time it is asked for ([`peak_ahead`](Self::peak_ahead)). An envelope
+    /// [`capped`](Self::capped) shares it with the one it was taken from and caps it as it
+    /// reads: the highest of capped values is the capped highest, exactly (min and max round
+    /// nothing). Shared, it is always computed already: `capped` computes it first.
+    peak_v2: std::sync::Arc<std::sync::OnceLock<Vec<f64>>>,
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -224,13 +227,14 @@ impl Envelope {
     pub fn capped(&self, cap_mps: f64) -> Option<Envelope> {
         self.constant_mps2?;
         let cap2 = cap_mps * cap_mps;
+        self.peak();
         Some(Envelope {
             ds: self.ds,
             v2: self.v2.iter().map(|&v2| v2.min(cap2)).collect(),
             limit: self.limit.clone(),
             cap_mps: cap_mps.min(self.cap_mps),
             constant_mps2: self.constant_mps2,
-            peak_v2: Default::default(),
+            peak_v2: self.peak_v2.clone(),
         })
     }
 
@@ -238,15 +242,22 @@ impl Envelope {
     /// node at or after `s`): where the train meets the envelope below it, the envelope will
     /// rise again — a restriction, not the section's top.
     pub fn peak_ahead(&self, s: f64) -> f64 {
-        let peak = self.peak_v2.get_or_init(|| {
+        let peak = self.peak();
+        let i = ((s / self.ds).max(0.0).ceil() as usize).min(peak.len() - 1);
+        peak[i].min(self.cap_mps * self.cap_mps).max(0.0).sqrt()
+    }
+
+    /// The highest v² at or after each node before the cap (see `peak_v2`). A capped envelope's
+    /// is its source's, computed when it was capped; so the `v2` read here is the envelope's
+    /// as built.
+    fn peak(&self) -> &[f64] {
+        self.peak_v2.get_or_init(|| {
             let mut peak = self.v2.clone();
             for i in (0..peak.len() - 1).rev() {
                 peak[i] = peak[i].max(peak[i + 1]);
             }
             peak
-        });
-        let i = ((s / self.ds).max(0.0).ceil() as usize).min(peak.len() - 1);
-        peak[i].max(0.0).sqrt()
+        })
     }
 
     /// How far ahead of `s` the envelope stays level at the speed it has at `s`, looking at most
