@@ -429,7 +429,7 @@ mod tests {
     }
 
     /// An envelope capped from the uncapped one reads, at every node and between nodes, as
-    /// the one built under the cap, bit for bit; where the deceleration varies there is none.
+    /// the one built under the cap, bit for bit (its peaks ahead too, capped once or twice); where the deceleration varies there is none.
     #[test]
     fn a_capped_envelope_reads_as_the_one_built_under_the_cap() {
         let track = crate::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
@@ -447,9 +447,21 @@ mod tests {
                     };
                     compared += 1;
                     assert_eq!(capped.v2, built.v2, "{name}, section {i}, cap {cap}");
+                    // Capped again, from the capped one (its peaks are still the source's).
+                    let twice = capped.capped(cap * 1.5).unwrap();
                     for s in (0..(p.length_m as usize)).map(|s| s as f64 + 0.37) {
                         assert_eq!(capped.speed_at(s).to_bits(), built.speed_at(s).to_bits(), "{name} {i} {cap} {s}");
                         assert_eq!(capped.limit_at(s).to_bits(), built.limit_at(s).to_bits(), "{name} {i} {cap} {s}");
+                        assert_eq!(
+                            capped.peak_ahead(s).to_bits(),
+                            built.peak_ahead(s).to_bits(),
+                            "{name} {i} {cap} {s}"
+                        );
+                        assert_eq!(
+                            twice.peak_ahead(s).to_bits(),
+                            built.peak_ahead(s).to_bits(),
+                            "{name} {i} {cap} {s}"
+                        );
                     }
                     assert_eq!(capped.top_speed(), built.top_speed());
                 }
