@@ -36,6 +36,10 @@ pub struct Battery {
     /// The curve as segments `(from, to, a, b)` of the C-rate with η = dcdc·(a + b·x) on each,
     /// the ends extended flat: what `apply` solves on exactly.
     segments: Vec<(f64, f64, f64, f64)>,
+    /// For each segment, the bus C-rates (discharging, charging) above which its solution
+    /// certainly lies beyond its end, so that `cell_power` need not try it (`INFINITY` where
+    /// that is not certain): see [`skip_bounds`].
+    skip: Vec<(f64, f64)>,
     dcdc: f64,
     /// The efficiency at the largest discharge and charge power: the limits' usual case (the
     /// cells far from empty and full), worked out once.
@@ -61,8 +65,10 @@ impl Battery {
             }
             segments.push((xn, f64::INFINITY, en, 0.0));
         }
+        let skip = segments.iter().map(|&s| skip_bounds(s, f.dcdc_efficiency)).collect();
         let mut battery = Battery {
             segments,
+            skip,
             capacity_j: f.capacity_kwh * 3.6e6,
             capacity_wh: f.capacity_kwh * 1e3,
             soc_min: f.soc_min,
@@ -97,14 +103,26 @@ impl Battery {
     /// The cell power (> 0 discharging) that puts `bus_w` on the bus, solved exactly: on a
     /// segment where η = d·(a + b·x) of the C-rate x, discharging (bus = cell·η) is a quadratic
     /// in x and charging (cell = bus·η) a linear equation. Both relations rise with x, so the
-    /// first segment whose solution lies on it is the one.
+    /// first segment whose solution lies on it is the one. The segments the bus power is
+    /// certainly beyond are not tried (`skip`): the same segment, the same solution.
     fn cell_power(&self, bus_w: f64) -> f64 {
         if bus_w == 0.0 || self.capacity_wh <= 0.0 {
             return 0.0;
         }
         let y = bus_w.abs() / self.capacity_wh;
+        let first = if bus_w > 0.0 {
+            self.skip.iter().position(|&(out, _)| y <= out)
+        } else {
+            self.skip.iter().position(|&(_, into)| y <= into)
+        };
+        self.cell_power_from(bus_w, first.unwrap_or(0))
+    }
+
+    /// `cell_power`, trying the segments from `first` on.
+    fn cell_power_from(&self, bus_w: f64, first: usize) -> f64 {
+        let y = bus_w.abs() / self.capacity_wh;
         let d = self.dcdc;
-        for &(from, to, a, b) in &self.segments {
+        for &(from, to, a, b) in &self.segments[first..] {
             let x = if bus_w > 0.0 {
                 // d·b·x² + d·a·x − y = 0, the root that is positive, in its stable form.
                 let disc = (d * a) * (d * a) + 4.0 * d * b * y;
@@ -129,6 +147,31 @@ impl Battery {
         }
         cell_w
     }
+}
+
+/// The bus C-rates (discharging, charging) above which the solution of segment
+/// `(from, to, a, b)` (η = d·(a + b·x)) lies beyond `to` by more than `cell_power`'s slack,
+/// so that the segment cannot be the one (`INFINITY` where that is not certain).
+///
+/// Both are the bus C-rate at a point `to'` a little beyond `to` (twice the slack), raised by
+/// 1e-9 for rounding. Discharging, the bus C-rate is g(x) = d·x·(a + b·x); where g rises from
+/// 0 to `to'`, a bus C-rate above g(to') has its smaller root — the one `cell_power` takes —
+/// beyond `to'`, or none. Charging, the cell C-rate is x(y) = y·d·a / (1 − y·d·b), rising in
+/// y for a > 0 up to its pole (past which it is rejected as negative): above the y that gives
+/// `to'`, x(y) is beyond `to'`. Where the efficiency is not positive there, or g does not rise,
+/// nothing is skipped.
+fn skip_bounds((_, to, a, b): (f64, f64, f64, f64), d: f64) -> (f64, f64) {
+    if !to.is_finite() {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    let to = to + 2e-12 * (1.0 + to.abs());
+    let rises = a > 0.0 && a + 2.0 * b * to > 0.0 && a + b * to > 0.0;
+    if !rises || to <= 0.0 {
+        return (f64::INFINITY, f64::INFINITY);
+    }
+    let out = d * to * (a + b * to) * (1.0 + 1e-9);
+    let into = to / (d * (a + b * to)) * (1.0 + 1e-9);
+    (out, into)
 }
 
 impl PowerModule for Battery {
@@ -197,5 +240,44 @@ mod tests {
             assert!((cell - -bus * b.cell_efficiency(cell)).abs() <= 1e-9 * bus, "charging {bus} W: cell {cell} W");
         }
         assert_eq!(b.cell_power(0.0), 0.0);
+    }
+
+    /// Skipping the segments a bus power is beyond gives bit for bit what trying every segment
+    /// gives, on the library's curves and a test curve, from a trickle to beyond the curve's
+    /// end both ways; and it skips (else the test would compare nothing).
+    #[test]
+    fn skipping_segments_changes_no_bit_of_the_cell_power() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut batteries = vec![battery()];
+        for name in ["vt612-hybrid", "flirt-akku", "mireo-plus-h"] {
+            let v = crate::Vehicle::load(&root.join(format!("config/vehicles/{name}.toml"))).unwrap();
+            if let Some(f) = v.architecture.file.battery.as_ref() {
+                batteries.push(Battery::new(f));
+            }
+        }
+        assert!(batteries.len() >= 3);
+        let mut skipped = 0;
+        for b in &batteries {
+            let top = b.max_discharge_w.max(b.max_charge_w) * 1.5;
+            for k in 0..=4000 {
+                // Log-spaced from 1e-9 of the top, and the segment ends' bus powers exactly.
+                let bus = top * 10f64.powf(-9.0 + 9.0 * k as f64 / 4000.0);
+                for bus in [bus, -bus] {
+                    let fast = b.cell_power(bus);
+                    assert_eq!(fast.to_bits(), b.cell_power_from(bus, 0).to_bits(), "{bus} W");
+                }
+            }
+            for &(_, to, a, c) in &b.segments {
+                let g = b.dcdc * to * (a + c * to) * b.capacity_wh;
+                let h = to / (b.dcdc * (a + c * to)) * b.capacity_wh;
+                for bus in
+                    [g, -h, g * (1.0 + 1e-12), -h * (1.0 - 1e-12)].into_iter().filter(|x| x.is_finite() && *x != 0.0)
+                {
+                    assert_eq!(b.cell_power(bus).to_bits(), b.cell_power_from(bus, 0).to_bits(), "{bus} W");
+                }
+            }
+            skipped += b.skip.iter().filter(|s| s.0.is_finite()).count();
+        }
+        assert!(skipped > 5, "{skipped} segments may be skipped");
     }
 }
