@@ -232,7 +232,7 @@ impl Architecture {
             primaries,
             storages,
             restart_delay_s,
-            shares: Vec::with_capacity(n),
+            shares: vec![0.0; n],
             totals: vec![ModuleTotals::default(); n + 2],
             books: Books::default(),
             accounting: true,
@@ -455,13 +455,6 @@ impl EnergyManager {
         self.storages.first().map(|&i| &*self.modules[i])
     }
 
-    fn buffer_capacity_j(&self) -> f64 {
-        self.buffer().map_or(0.0, |m| {
-            let soc = m.soc().unwrap_or(0.0);
-            if soc > 1e-9 { m.stored_j() / soc } else { 0.0 }
-        })
-    }
-
     /// Phase 2: the propulsion unit's wheel power (traction ≥ 0, braking ≥ 0 with the part the
     /// dynamic brake may take) becomes a bus demand, split among the modules. Call after
     /// [`traction_limit_w`](Self::traction_limit_w) for the same step.
@@ -486,57 +479,59 @@ impl EnergyManager {
         }
         let aux_w = self.aux.demand_w(ctx);
         let demand = books.pu_bus_w + aux_w;
-        let shares = self.split(demand, ctx);
+        self.split(demand, ctx);
 
         let mut rem = demand;
-        for (i, (m, share)) in self.modules.iter_mut().zip(&shares).enumerate() {
-            let f = m.apply(*share, ctx);
+        let (accounting, dt) = (self.accounting, ctx.dt_s);
+        let modules = self.modules.iter_mut().zip(&self.shares);
+        for ((m, &share), (&kind, totals)) in modules.zip(self.kinds.iter().zip(&mut self.totals)) {
+            let f = m.apply(share, ctx);
             rem -= f.bus_w;
-            let kind = self.kinds[i];
             account(&mut books, &f, kind);
-            if self.accounting {
-                self.totals[i].add(&f, ctx.dt_s);
+            if accounting {
+                totals.add(&f, dt);
                 // Only storages have a state of charge.
                 if kind.is_storage() {
-                    self.totals[i].see_soc(m.soc());
+                    totals.see_soc(m.soc());
                 }
             }
             if record {
                 m.record();
             }
         }
-        self.shares = shares;
         let n = self.modules.len();
         let fa = self.aux.apply(-aux_w, ctx);
         books.auxiliaries_w = aux_w;
         // What is left: surplus to the braking resistor, deficit is a shortfall.
         let fb = self.bbs.apply(rem.min(0.0), ctx);
-        self.bbs.set_wheel(friction, ctx.dt_s);
+        self.bbs.set_wheel(friction, dt);
         books.backup_brake_w = fb.consumed_w + friction;
         books.shortfall_w = rem.max(0.0);
         if record {
             self.aux.record();
             self.bbs.record();
         }
-        if self.accounting {
-            self.totals[n].add(&fa, ctx.dt_s);
-            self.totals[n + 1].add(&Flow { consumed_w: fb.consumed_w + friction, ..fb }, ctx.dt_s);
-            self.books.add(&books, ctx.dt_s);
+        if accounting {
+            self.totals[n].add(&fa, dt);
+            self.totals[n + 1].add(&Flow { consumed_w: fb.consumed_w + friction, ..fb }, dt);
+            self.books.add(&books, dt);
         }
         books
     }
 
-    /// Decide each module's bus power for `demand` (W, > 0 needed from the modules).
-    fn split(&mut self, demand: f64, ctx: &StepContext) -> Vec<f64> {
-        let n = self.modules.len();
-        let mut share = std::mem::take(&mut self.shares);
-        share.clear();
-        share.resize(n, 0.0);
+    /// Decide each module's bus power for `demand` (W, > 0 needed from the modules), into
+    /// `shares`. Every module has one role (wayside, primary, storage), so every share is
+    /// written once.
+    fn split(&mut self, demand: f64, ctx: &StepContext) {
         let lim = &self.limits;
-        let (mut storage_out, mut storage_room) = (0.0, 0.0);
+        let share = &mut self.shares;
+        // The storages' limits and what they could carry the train with, in one pass (in
+        // module order, as a sum from -0.0 adds them).
+        let (mut storage_out, mut storage_room, mut usable) = (0.0, 0.0, -0.0);
         for &i in &self.storages {
             storage_out += lim[i].max_out_w;
             storage_room += lim[i].max_in_w;
+            usable += self.modules[i].usable_j();
         }
         let mut rem = demand;
 
@@ -548,9 +543,16 @@ impl EnergyManager {
             rem -= take;
         }
 
-        // 2. The primary sources, by strategy.
-        let soc = self.buffer_soc();
-        let capacity = self.buffer_capacity_j();
+        // 2. The primary sources, by strategy. The buffer (the first storage): its SOC and
+        // the capacity it stands for.
+        let (soc, capacity) = match self.storages.first().map(|&i| &self.modules[i]) {
+            Some(m) => {
+                let soc = m.soc();
+                let s = soc.unwrap_or(0.0);
+                (soc, if s > 1e-9 { m.stored_j() / s } else { 0.0 })
+            }
+            None => (None, 0.0),
+        };
         let recharge = |target: f64| match soc {
             Some(s) if s < target => (target - s) * capacity / self.soc_tau_s,
             _ => 0.0,
@@ -559,9 +561,7 @@ impl EnergyManager {
         // A primary source may stop only if the storage could carry the train at the sources'
         // full power for as long as they must then stay off.
         let primary_max: f64 = self.primaries.iter().map(|&i| lim[i].max_out_w).sum();
-        let delay = self.restart_delay_s;
-        let usable: f64 = self.storages.iter().map(|&i| self.modules[i].usable_j()).sum();
-        let may_stop = usable >= primary_max * delay;
+        let may_stop = usable >= primary_max * self.restart_delay_s;
         let mut request = match self.strategy {
             StrategyName::PrimaryOnly => rem.max(0.0),
             StrategyName::CatenaryFirst | StrategyName::StorageFirst => uncovered + recharge(self.soc_target),
@@ -571,7 +571,7 @@ impl EnergyManager {
                 if may_stop && p < 0.15 * primary_max && s > self.soc_target - 0.02 { 0.0 } else { p.max(0.0) }
             }
             StrategyName::FcFollowSoc => match soc {
-                Some(s) => self.fc_setpoint(s),
+                Some(s) => self.modules.iter().find_map(|m| m.soc_setpoint_w(s)).unwrap_or(0.0),
                 None => rem.max(0.0),
             },
         };
@@ -593,11 +593,6 @@ impl EnergyManager {
             share[i] = take;
             rem -= take;
         }
-        share
-    }
-
-    fn fc_setpoint(&self, soc: f64) -> f64 {
-        self.modules.iter().find_map(|m| m.soc_setpoint_w(soc)).unwrap_or(0.0)
     }
 
     /// Per-module totals since the last call (order: modules, auxiliaries, backup brake), and

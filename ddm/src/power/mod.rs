@@ -141,12 +141,18 @@ pub struct ModuleTotals {
 
 impl ModuleTotals {
     pub fn add(&mut self, f: &Flow, dt: f64) {
+        // The peaks as `max` keeps them, for a peak that is a number (it starts at 0): a
+        // comparison, not `max`'s NaN handling.
         if f.bus_w >= 0.0 {
             self.delivered_j += f.bus_w * dt;
-            self.peak_out_w = self.peak_out_w.max(f.bus_w);
+            if f.bus_w > self.peak_out_w {
+                self.peak_out_w = f.bus_w;
+            }
         } else {
             self.absorbed_j -= f.bus_w * dt;
-            self.peak_in_w = self.peak_in_w.max(-f.bus_w);
+            if -f.bus_w > self.peak_in_w {
+                self.peak_in_w = -f.bus_w;
+            }
         }
         self.loss_j += f.loss_w * dt;
         self.fuel_j += f.fuel_w * dt;
