@@ -29,12 +29,14 @@ pub struct Envelope {
     /// The braking curves were drawn at this one deceleration throughout (the shortcut of
     /// `constant_deceleration`): then the envelope under a lower cap is this one capped.
     constant_mps2: Option<f64>,
-    /// The highest v² at or after each node of the envelope as built (before `cap_mps`),
-    /// computed the first time it is asked for ([`peak_ahead`](Self::peak_ahead)). An envelope
-    /// [`capped`](Self::capped) shares it with the one it was taken from and caps it as it
-    /// reads: the highest of capped values is the capped highest, exactly (min and max round
-    /// nothing). Shared, it is always computed already: `capped` computes it first.
-    peak_v2: std::sync::Arc<std::sync::OnceLock<Vec<f64>>>,
+    /// The highest v² at or after each node, computed the first time it is asked for
+    /// ([`peak_ahead`](Self::peak_ahead)); an envelope built, not capped, only.
+    peak_v2: std::sync::OnceLock<Vec<f64>>,
+    /// The built envelope a [`capped`](Self::capped) one was taken from: it reads that one's
+    /// peaks ahead, capped — the highest of capped values is the capped highest, exactly (min
+    /// and max round nothing) — so that the trials of a search, one cap each, share one
+    /// set of peaks, worked out where one is first asked for.
+    source: Option<std::sync::Arc<Envelope>>,
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -213,6 +215,7 @@ impl Envelope {
             cap_mps: f64::INFINITY,
             constant_mps2: constant,
             peak_v2: Default::default(),
+            source: None,
         })
     }
 
@@ -224,17 +227,17 @@ impl Envelope {
     /// braking it tests, 0.02 m/s², is at most the deceleration). `None` where the
     /// deceleration varies: build it. The timed strategies' trials, one cap each, take their
     /// envelopes here (the limits shared, not copied).
-    pub fn capped(&self, cap_mps: f64) -> Option<Envelope> {
+    pub fn capped(self: &std::sync::Arc<Self>, cap_mps: f64) -> Option<Envelope> {
         self.constant_mps2?;
         let cap2 = cap_mps * cap_mps;
-        self.peak();
         Some(Envelope {
             ds: self.ds,
             v2: self.v2.iter().map(|&v2| v2.min(cap2)).collect(),
             limit: self.limit.clone(),
             cap_mps: cap_mps.min(self.cap_mps),
             constant_mps2: self.constant_mps2,
-            peak_v2: self.peak_v2.clone(),
+            peak_v2: Default::default(),
+            source: Some(self.source.clone().unwrap_or_else(|| self.clone())),
         })
     }
 
@@ -242,14 +245,12 @@ impl Envelope {
     /// node at or after `s`): where the train meets the envelope below it, the envelope will
     /// rise again — a restriction, not the section's top.
     pub fn peak_ahead(&self, s: f64) -> f64 {
-        let peak = self.peak();
+        let peak = self.source.as_ref().map_or_else(|| self.peak(), |built| built.peak());
         let i = ((s / self.ds).max(0.0).ceil() as usize).min(peak.len() - 1);
         peak[i].min(self.cap_mps * self.cap_mps).max(0.0).sqrt()
     }
 
-    /// The highest v² at or after each node before the cap (see `peak_v2`). A capped envelope's
-    /// is its source's, computed when it was capped; so the `v2` read here is the envelope's
-    /// as built.
+    /// The highest v² at or after each node (see `peak_v2`).
     fn peak(&self) -> &[f64] {
         self.peak_v2.get_or_init(|| {
             let mut peak = self.v2.clone();
@@ -438,7 +439,8 @@ mod tests {
             let v = Vehicle::load(&root().join(format!("config/vehicles/{name}.toml"))).unwrap();
             for (i, section) in track.sections.iter().enumerate() {
                 let p = SectionProfile::with_lead_in(&track.sections[..i], section, v.length_m);
-                let full = Envelope::build(&p, &v, f64::INFINITY, 2.0, BrakeRule::Service).unwrap();
+                let full =
+                    std::sync::Arc::new(Envelope::build(&p, &v, f64::INFINITY, 2.0, BrakeRule::Service).unwrap());
                 for cap in [5.0, 13.7, 22.22, 30.0, 1e3] {
                     let built = Envelope::build(&p, &v, cap, 2.0, BrakeRule::Service).unwrap();
                     let Some(capped) = full.capped(cap) else {
@@ -448,7 +450,7 @@ mod tests {
                     compared += 1;
                     assert_eq!(capped.v2, built.v2, "{name}, section {i}, cap {cap}");
                     // Capped again, from the capped one (its peaks are still the source's).
-                    let twice = capped.capped(cap * 1.5).unwrap();
+                    let twice = std::sync::Arc::new(capped.clone()).capped(cap * 1.5).unwrap();
                     for s in (0..(p.length_m as usize)).map(|s| s as f64 + 0.37) {
                         assert_eq!(capped.speed_at(s).to_bits(), built.speed_at(s).to_bits(), "{name} {i} {cap} {s}");
                         assert_eq!(capped.limit_at(s).to_bits(), built.limit_at(s).to_bits(), "{name} {i} {cap} {s}");

@@ -182,8 +182,9 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
         for t in &tracks {
             for i in 0..t.sections.len() {
                 let profile = SectionProfile::with_lead_in(&t.sections[..i], &t.sections[i], v.length_m);
-                let full =
-                    Envelope::build(&profile, &v, f64::INFINITY, 2.0, ddm::envelope::BrakeRule::Service).unwrap();
+                let full = std::sync::Arc::new(
+                    Envelope::build(&profile, &v, f64::INFINITY, 2.0, ddm::envelope::BrakeRule::Service).unwrap(),
+                );
                 let top = full.top_speed();
                 let min_time = (None, f64::INFINITY);
                 let constant = (full.capped(0.7 * top), f64::INFINITY);
