@@ -430,7 +430,8 @@ mod tests {
     }
 
     /// An envelope capped from the uncapped one reads, at every node and between nodes, as
-    /// the one built under the cap, bit for bit (its peaks ahead too, capped once or twice); where the deceleration varies there is none.
+    /// the one built under the cap, bit for bit (its peaks ahead too, capped once or twice);
+    /// where the deceleration varies there is none.
     #[test]
     fn a_capped_envelope_reads_as_the_one_built_under_the_cap() {
         let track = crate::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();

@@ -214,6 +214,8 @@ impl Architecture {
         let having = |role: fn(ModuleKind) -> bool| (0..n).filter(|&i| role(kinds[i])).collect::<Vec<usize>>();
         let (externals, primaries, storages) =
             (having(ModuleKind::is_external), having(ModuleKind::is_primary), having(ModuleKind::is_storage));
+        // Every module has one role: the split writes each share once, and only there.
+        debug_assert_eq!(externals.len() + primaries.len() + storages.len(), n);
         let restart_delay_s = primaries.iter().map(|&i| modules[i].restart_delay_s()).fold(0.0, f64::max);
         Ok(EnergyManager {
             strategy: f.strategy,
