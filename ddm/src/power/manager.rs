@@ -526,7 +526,6 @@ impl EnergyManager {
     /// written once.
     fn split(&mut self, demand: f64, ctx: &StepContext) {
         let lim = &self.limits;
-        let share = &mut self.shares;
         // The storages' limits and what they could carry the train with, in one pass (in
         // module order, as a sum from -0.0 adds them).
         let (mut storage_out, mut storage_room, mut usable) = (0.0, 0.0, -0.0);
@@ -541,13 +540,13 @@ impl EnergyManager {
         for &i in &self.externals {
             let want = rem + storage_room;
             let take = want.clamp(-lim[i].max_in_w, lim[i].max_out_w);
-            share[i] = take;
+            self.shares[i] = take;
             rem -= take;
         }
 
         // 2. The primary sources, by strategy. The buffer (the first storage): its SOC and
         // the capacity it stands for.
-        let (soc, capacity) = match self.storages.first().map(|&i| &self.modules[i]) {
+        let (soc, capacity) = match self.buffer() {
             Some(m) => {
                 let soc = m.soc();
                 let s = soc.unwrap_or(0.0);
@@ -573,14 +572,14 @@ impl EnergyManager {
                 if may_stop && p < 0.15 * primary_max && s > self.soc_target - 0.02 { 0.0 } else { p.max(0.0) }
             }
             StrategyName::FcFollowSoc => match soc {
-                Some(s) => self.modules.iter().find_map(|m| m.soc_setpoint_w(s)).unwrap_or(0.0),
+                Some(s) => self.fc_setpoint(s),
                 None => rem.max(0.0),
             },
         };
         request = request.max(uncovered);
         for &i in &self.primaries {
             let take = self.modules[i].preview_w(request, &lim[i], ctx);
-            share[i] = take;
+            self.shares[i] = take;
             rem -= take;
             request = (request - take).max(0.0);
         }
@@ -592,9 +591,13 @@ impl EnergyManager {
         // 3. Storages take what is left, both ways, in order.
         for &i in &self.storages {
             let take = rem.clamp(-lim[i].max_in_w, lim[i].max_out_w);
-            share[i] = take;
+            self.shares[i] = take;
             rem -= take;
         }
+    }
+
+    fn fc_setpoint(&self, soc: f64) -> f64 {
+        self.modules.iter().find_map(|m| m.soc_setpoint_w(soc)).unwrap_or(0.0)
     }
 
     /// Per-module totals since the last call (order: modules, auxiliaries, backup brake), and
