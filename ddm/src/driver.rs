@@ -326,6 +326,57 @@ impl Adc<'_> {
             && steady.needed_n <= self.max_traction_n(0.5 * (v0 + steady.envelope_mps), power_w)
     }
 
+    /// How many of the kept steady-cruise steps, up to `most`, follow one another from `s0`
+    /// at the speed, step length and phase they were kept at, judged at the kept power: the
+    /// last one starts `(n − 1)·v·dt` on and must still repeat. `None` where fewer than two
+    /// do (nothing to merge).
+    pub fn steady_span(
+        &self,
+        steady: &Steady,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        phase: &DriverPhase,
+        most: usize,
+    ) -> Option<usize> {
+        if most < 2 || !steady.holds_at(s0, v0, dt, phase) || v0 <= 0.0 {
+            return None;
+        }
+        // s_last + reach < until, with s_last = s0 + (n − 1)·v·dt.
+        let room = (steady.until - steady.reach - s0) / (v0 * dt);
+        if room.is_nan() || room <= 1.0 {
+            return None;
+        }
+        let n = (room.ceil() as usize).min(most);
+        (n >= 2).then_some(n)
+    }
+
+    /// `n` steps of a steady cruise merged into one of `n·dt` at `power_w` (the bus's power
+    /// over that time): the train holds the envelope's speed with the kept step's forces, as
+    /// each of the `n` steps would, where the kept step repeats at that power from the last
+    /// one's start (so from every start before it: only positions enter the conditions).
+    /// `None` where it does not.
+    #[allow(clippy::too_many_arguments)]
+    pub fn merged_steady(
+        &self,
+        steady: &Steady,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        power_w: f64,
+        phase: &DriverPhase,
+        n: usize,
+    ) -> Option<Step> {
+        let kept = steady.kept?;
+        let last = s0 + (n - 1) as f64 * (v0 * dt);
+        if !self.repeats(steady, last, v0, dt, power_w, phase) {
+            return None;
+        }
+        let dt_n = n as f64 * dt;
+        let s1 = (s0 + 0.5 * (v0 + v0) * dt_n).min(self.profile.length_m);
+        Some(Step { dt_s: dt_n, s1, ..kept })
+    }
+
     /// [`step`](Self::step), keeping the step in `steady` (when given) where it is one of a
     /// steady cruise.
     #[inline(always)]

@@ -18,6 +18,15 @@ pub struct SimOptions {
     pub dt_s: f64,
     /// Time step while standing in a station, s.
     pub dwell_dt_s: f64,
+    /// The longest step of a steady cruise, s: where the train holds a level envelope's
+    /// speed on one subsection, so many steps of `dt_s` are one step (the driver's forces
+    /// are the same in each; the energy manager splits the power once for the whole time,
+    /// as it does for a dwell's `dwell_dt_s`). At or below `dt_s`: every step is `dt_s`.
+    /// Default 10 s [E: the merged steps are to rounding the steps they stand for, so the
+    /// length only sets how far apart a cruise's rows are in the time series — 300 m at
+    /// 108 km/h — and how many steps are left: VT612, Ulm–Oberstdorf, 60 s take 4.6 % fewer
+    /// instructions than 10 s].
+    pub cruise_dt_s: f64,
     /// Grid of the speed envelope, m.
     pub grid_m: f64,
     /// Keep the time series.
@@ -39,6 +48,7 @@ impl Default for SimOptions {
         SimOptions {
             dt_s: 1.0,
             dwell_dt_s: 5.0,
+            cruise_dt_s: 10.0,
             grid_m: 2.0,
             record: true,
             time_tolerance_s: 0.1,
@@ -92,8 +102,8 @@ pub enum RunError {
         "section {section} ({label}): no arrival after {steps} steps (at offset {offset_m:.0} m of {length_m:.0} m)"
     )]
     NoArrival { section: usize, label: String, steps: usize, offset_m: f64, length_m: f64 },
-    #[error("time step dt_s = {0}: expected 0.01 s ≤ dt_s ≤ 10 s (and a dwell step of 0.01 … 60 s)")]
-    BadStep(f64),
+    #[error("time step {key} = {value_s}: expected {expected}")]
+    BadStep { key: &'static str, value_s: f64, expected: &'static str },
     #[error(
         "driving rules: traction share {traction_share}, coast band {coast_band}, brake {brake}: expected a \
          traction share of 0.05 … 1, a coast band ≥ 0, a braking deceleration of 0.05 … 3 m/s²"
@@ -302,11 +312,20 @@ pub fn simulate_shared(
     opts: &SimOptions,
     shared: &SharedEnvelopes,
 ) -> Result<RunResult, RunError> {
-    if !((0.01..=10.0).contains(&opts.dt_s)) {
-        return Err(RunError::BadStep(opts.dt_s));
-    }
-    if !((0.01..=60.0).contains(&opts.dwell_dt_s)) {
-        return Err(RunError::BadStep(opts.dwell_dt_s));
+    let steps = [
+        ("dt_s", opts.dt_s, 0.01..=10.0, "0.01 s ≤ dt_s ≤ 10 s"),
+        ("dwell_dt_s", opts.dwell_dt_s, 0.01..=60.0, "0.01 s ≤ dwell_dt_s ≤ 60 s"),
+        (
+            "cruise_dt_s",
+            opts.cruise_dt_s,
+            0.0..=60.0,
+            "0 s ≤ cruise_dt_s ≤ 60 s (at or below dt_s, a cruise steps by dt_s)",
+        ),
+    ];
+    for (key, value_s, range, expected) in steps {
+        if !range.contains(&value_s) {
+            return Err(RunError::BadStep { key, value_s, expected });
+        }
     }
     if !((0.05..=1.0).contains(&opts.traction_share)
         && opts.coast_band >= 0.0
@@ -521,10 +540,28 @@ impl Run<'_> {
         let (mut s, mut v, mut t, mut vmax) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         // A generous cap: ten times the time at 1 m/s would take.
         let max_steps = (10.0 * profile.length_m / dt).max(10_000.0) as usize;
+        // A steady cruise is driven in steps of up to `cruise_dt_s` (so many kept steps merged),
+        // where the energy manager splits such a step as the steps it stands for.
+        let merge =
+            if em.splits_steady_demand_once() { (self.opts.cruise_dt_s / dt + 1e-9).floor() as usize } else { 1 };
         for _ in 0..max_steps {
-            let ctx = Self::context(profile, s, v, dt);
-            let power = em.traction_limit_w(&ctx);
-            let step = adc.step_steady(s, v, dt, power, &mut phase, &mut steady);
+            let mut ctx = Self::context(profile, s, v, dt);
+            let mut merged = None;
+            if let Some(n) = adc.steady_span(&steady, s, v, dt, &phase, merge) {
+                let long = StepContext { dt_s: n as f64 * dt, ..ctx };
+                let power = em.traction_limit_w(&long);
+                if let Some(step) = adc.merged_steady(&steady, s, v, dt, power, &phase, n) {
+                    merged = Some((step, power));
+                    ctx = long;
+                }
+            }
+            let (step, power) = match merged {
+                Some(m) => m,
+                None => {
+                    let power = em.traction_limit_w(&ctx);
+                    (adc.step_steady(s, v, dt, power, &mut phase, &mut steady), power)
+                }
+            };
             if step.v1 <= 0.0 && !step.arrived && v <= 0.0 {
                 // Nothing to drive with is not a stall: the power system feeds nothing here.
                 if power <= 0.0 {

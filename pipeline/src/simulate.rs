@@ -36,6 +36,12 @@ pub struct Args {
     /// Time step while moving, s (0.01 … 10).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     dt: f64,
+    /// The longest step of a steady cruise, s (0 … 60): where the train holds a level limit on
+    /// one subsection and no storage steers the energy manager, so many steps are one (the
+    /// same forces; the time series gets one row for them). At or below --dt, every step is
+    /// --dt.
+    #[arg(long, default_value_t = ddm::SimOptions::default().cruise_dt_s, allow_negative_numbers = true)]
+    cruise_dt: f64,
 }
 
 /// A strategy by name: which of the three, and whether with torpa's rules or the paper's.
@@ -105,7 +111,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?,
     };
     let opts = args.strategy.options(
-        SimOptions { dt_s: args.dt, ..Default::default() },
+        SimOptions { dt_s: args.dt, cruise_dt_s: args.cruise_dt, ..Default::default() },
         args.traction_share,
         args.brake_deceleration,
         &vehicle,

@@ -448,6 +448,18 @@ impl EnergyManager {
         EnergyManager { accounting: false, ..self.clone() }
     }
 
+    /// Whether a steady demand may be split once for a longer step, to rounding what the
+    /// steps it stands for give: where no storage is, nothing the split decides turns on a
+    /// state that moves with time (the wayside and primary sources' limits and shares follow
+    /// the demand alone; a primary source may stop only on a storage). Where a storage is, its
+    /// state of charge steers the split (an engine stopped while the storage is above its
+    /// target, a fuel cell set from it, limits at the window's ends), and a longer step moves
+    /// where those decisions change: minutes of a charge-sustaining hybrid's start-stop cycle
+    /// by up to a step, 5 % of its fuel on a sample track with steps of 10 s.
+    pub fn splits_steady_demand_once(&self) -> bool {
+        self.storages.is_empty()
+    }
+
     /// SOC of the buffer the strategies steer by: the first storage.
     pub fn buffer_soc(&self) -> Option<f64> {
         self.buffer().and_then(|m| m.soc())

@@ -221,3 +221,110 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
     }
     assert!(repeated * 2 > cruise, "{repeated} of {cruise} cruise steps repeated ({steps} steps)");
 }
+
+#[test]
+fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
+    // Where no storage steers the energy manager, a steady cruise is driven in steps of up to
+    // `cruise_dt_s` (10 s), each standing for so many steps of 1 s with the same forces. Against
+    // the run in steps of 1 s (`cruise_dt_s` = 1), minimum time over the validation line and a
+    // line of short subsections, every vehicle of the library. What may differ is rounding: a
+    // sum of n equal terms against their product, so n·ε of a total over the run's n steps
+    // (taken as 8 ε a step). Every section's running time, the energy books and the fuel
+    // agree to that; every row of the merged time series is a row of the other's at the same
+    // time, place and speed, its fuel used so far the same. Where a storage is, the runs are
+    // the same bit for bit.
+    let mut short = Vec::new();
+    for k in 0..60 {
+        let kmh = if k == 31 { 60.0 } else { 120.0 };
+        short.push(sub(400.0 + 130.0 * (k % 7) as f64, [0.0, 4.0, -6.0, 12.0][k % 4], kmh));
+    }
+    // The same under the wire (the EMUs run; a battery train charges from it).
+    let wired: Vec<_> = short
+        .iter()
+        .map(|s| ddm::track::Subsection { supply_type: ddm::track::SupplyType::Overhead, ..s.clone() })
+        .collect();
+    let tracks = [ulm_track(), track(vec![short.clone(), short]), track(vec![wired.clone(), wired])];
+    let mut names: Vec<_> = std::fs::read_dir(root().join("config/vehicles"))
+        .unwrap()
+        .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let (mut merged_rows, mut rows, mut storage_runs, mut wire_runs) = (0usize, 0usize, 0usize, 0usize);
+    for name in &names {
+        let v = vehicle(name);
+        for t in &tracks {
+            let opts = |cruise_dt_s: f64| ddm::SimOptions { cruise_dt_s, ..Default::default() };
+            let (merged, single) = match (
+                ddm::simulate(t, &v, Strategy::MinimumTime, &opts(10.0)),
+                ddm::simulate(t, &v, Strategy::MinimumTime, &opts(1.0)),
+            ) {
+                (Ok(m), Ok(s)) => (m, s),
+                // An EMU off the wire: the same error, where the train first stands.
+                (m, s) => {
+                    assert_eq!(m.err(), s.err(), "{name}");
+                    continue;
+                }
+            };
+            check_invariants(t, &v, &merged);
+            if merged.modules.iter().any(|(k, _)| k.is_storage()) {
+                assert_eq!(merged, single, "{name}: a storage's run merges nothing");
+                storage_runs += 1;
+                continue;
+            }
+            let (a, b) = (merged.series.as_ref().unwrap(), single.series.as_ref().unwrap());
+            let tol = 8.0 * f64::EPSILON * b.len() as f64;
+            let close = |x: f64, y: f64, what: &str| {
+                assert!((x - y).abs() <= tol * y.abs().max(1.0), "{name}, {what}: {x} merged, {y} in steps of 1 s");
+            };
+            for (m, s) in merged.sections.iter().zip(&single.sections) {
+                close(m.running_time_s, s.running_time_s, &format!("section {} running time", m.index));
+            }
+            let (bm, bs) = (&merged.books, &single.books);
+            close(bm.wheel_traction_j, bs.wheel_traction_j, "traction at the wheel");
+            close(bm.fuel_j, bs.fuel_j, "fuel energy");
+            close(bm.external_in_j, bs.external_in_j, "energy from the wire");
+            wire_runs += usize::from(bs.external_in_j > 0.0);
+            close(bm.auxiliaries_j, bs.auxiliaries_j, "auxiliaries");
+            close(bm.pu_loss_j, bs.pu_loss_j, "propulsion losses");
+            close(merged.diesel_fuel_l, single.diesel_fuel_l, "fuel");
+            let fuel = |ts: &ddm::sim::Timeseries| {
+                ts.modules.iter().find(|c| c.name == "diesel_fuel_l").map(|c| c.values.clone())
+            };
+            let (fa, fb) = (fuel(a), fuel(b));
+            let length = t.length_m();
+            let mut j = 0;
+            for i in 0..a.len() {
+                while j < b.len() && b.t_s[j] < a.t_s[i] - tol * a.t_s[i].max(1.0) {
+                    j += 1;
+                }
+                assert!(j < b.len(), "{name}: merged row at {} s has no row in steps of 1 s", a.t_s[i]);
+                close(a.t_s[i], b.t_s[j], "a row's time");
+                // Positions agree to n·ε of the line's length; a speed on a braking curve or at
+                // max effort, v² linear in s, by (a/v)·Δs more (a ≤ 2 m/s²).
+                let ds = tol * length;
+                let dv = tol * b.v_mps[j] + 2.0 * ds / b.v_mps[j].max(1e-3);
+                let at = a.t_s[i];
+                assert!(
+                    (a.s_m[i] - b.s_m[j]).abs() <= ds,
+                    "{name}: position at {at} s: {} against {}",
+                    a.s_m[i],
+                    b.s_m[j]
+                );
+                assert!(
+                    (a.v_mps[i] - b.v_mps[j]).abs() <= dv,
+                    "{name}: speed at {at} s: {} against {}",
+                    a.v_mps[i],
+                    b.v_mps[j]
+                );
+                if let (Some(fa), Some(fb)) = (&fa, &fb) {
+                    close(fa[i], fb[j], &format!("fuel used by {at} s"));
+                }
+            }
+            merged_rows += a.len();
+            rows += b.len();
+        }
+    }
+    assert!(storage_runs > 0 && wire_runs > 0, "storage trains {storage_runs}, trains under the wire {wire_runs}");
+    // Steady cruise is half the validation line's steps: merging must shorten the series.
+    assert!(merged_rows * 10 < rows * 7, "{merged_rows} rows merged against {rows}");
+}

@@ -214,7 +214,8 @@ fn values_outside_their_range_are_refused_when_read() {
 }
 
 /// A run whose time series would not fit the recording budget is refused before it starts,
-/// with the figure; a time step outside 0.01 … 10 s likewise (issue 14).
+/// with the figure; a time step outside 0.01 … 10 s likewise (issue 14), and a cruise step
+/// outside 0 … 60 s.
 #[test]
 fn a_run_too_large_to_record_or_a_bad_step_is_refused_up_front() {
     let t = track(vec![vec![sub(1_000_000.0, 0.0, 100.0)]; 10]);
@@ -230,9 +231,18 @@ fn a_run_too_large_to_record_or_a_bad_step_is_refused_up_front() {
     for dt in [1e-6, 0.0, -1.0, 11.0, f64::NAN] {
         let opts = ddm::SimOptions { dt_s: dt, ..Default::default() };
         assert!(
-            matches!(ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &opts), Err(ddm::RunError::BadStep(_))),
+            matches!(ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &opts), Err(ddm::RunError::BadStep { .. })),
             "{dt}"
         );
+    }
+    for cruise in [-1.0, 61.0, f64::NAN] {
+        let opts = ddm::SimOptions { cruise_dt_s: cruise, ..Default::default() };
+        match ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &opts) {
+            Err(e @ ddm::RunError::BadStep { key: "cruise_dt_s", .. }) => {
+                assert!(e.to_string().contains("cruise_dt_s ≤ 60 s"), "{e}")
+            }
+            other => panic!("cruise_dt_s = {cruise}: expected BadStep, got {:?}", other.map(|r| r.running_time_s())),
+        }
     }
 }
 

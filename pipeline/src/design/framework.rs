@@ -958,7 +958,7 @@ fn failure_of(e: &RunError, track: &Track) -> (&'static str, f64) {
         RunError::NoArrival { section, offset_m, .. } | RunError::NoMotion { section, offset_m, .. } => {
             ("no_arrival", done(*section, *offset_m))
         }
-        RunError::BadStep(_) | RunError::BadRules { .. } | RunError::TooLarge { .. } => ("configuration", 0.0),
+        RunError::BadStep { .. } | RunError::BadRules { .. } | RunError::TooLarge { .. } => ("configuration", 0.0),
     }
 }
 

@@ -19,6 +19,8 @@ pub struct Summary {
     pub vehicle_name: String,
     pub strategy: String,
     pub dt_s: f64,
+    /// The longest step of a steady cruise (`SimOptions::cruise_dt_s`).
+    pub cruise_dt_s: f64,
     pub distance_m: f64,
     /// Sum of section running times (departure to arrival), dwell excluded.
     pub running_time_s: f64,
@@ -240,6 +242,7 @@ impl Summary {
             vehicle_name: vehicle.name.clone(),
             strategy: r.strategy.name().to_string(),
             dt_s: opts.dt_s,
+            cruise_dt_s: opts.cruise_dt_s,
             distance_m: r.distance_m(),
             running_time_s: r.running_time_s(),
             dwell_time_s: r.dwell_time_s(),
