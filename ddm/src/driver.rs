@@ -184,6 +184,8 @@ pub struct Steady {
     resistance_n: f64,
     envelope_mps: f64,
     needed_n: f64,
+    /// [`Adc::effort_n`] at the step's speed and at its mean with the envelope's.
+    effort_n: (f64, f64),
     until: f64,
     /// The envelope is level from `level.0` to `level.1` (the last look; a `Steady` serves
     /// one envelope, one section's drive).
@@ -229,12 +231,15 @@ impl Adc<'_> {
     /// traction share, the power the bus can feed, adhesion.
     #[inline]
     pub fn max_traction_n(&self, v: f64, power_w: f64) -> f64 {
+        power_limited(self.effort_n(v), v, power_w)
+    }
+
+    /// The largest tractive force at `v` before the bus's power enters: the effort diagram ×
+    /// the strategy's traction share, adhesion.
+    #[inline]
+    fn effort_n(&self, v: f64) -> f64 {
         let adhesion = adhesion_coefficient(v) * self.vehicle.adhesive_mass_kg * G;
-        let mut f = (self.params.traction_share * self.vehicle.tractive_effort_n(v)).min(adhesion);
-        if v > 0.0 {
-            f = f.min(power_w / v);
-        }
-        f.max(0.0)
+        (self.params.traction_share * self.vehicle.tractive_effort_n(v)).min(adhesion)
     }
 
     /// The first stage of Heun's step of `dt` at max effort (or coasting) from `(s0, v0)`:
@@ -317,13 +322,14 @@ impl Adc<'_> {
         if power_w == steady.power_w {
             return s0 + steady.reach < steady.until;
         }
-        // The free step's prediction, as `predict` computes it.
-        let traction_n = if phase.coasting { 0.0 } else { self.max_traction_n(v0, power_w) };
+        // The free step's prediction, as `predict` computes it (the efforts before the power
+        // are the kept step's: the same speeds).
+        let traction_n = if phase.coasting { 0.0 } else { power_limited(steady.effort_n.0, v0, power_w) };
         let a0 = (traction_n - steady.resistance_n) / self.vehicle.inertial_mass_kg();
         let vp = (v0 + a0 * dt).max(0.0);
         vp > steady.envelope_mps
             && s0 + 0.5 * (v0 + vp) * dt + 1.0 < steady.until
-            && steady.needed_n <= self.max_traction_n(0.5 * (v0 + steady.envelope_mps), power_w)
+            && steady.needed_n <= power_limited(steady.effort_n.1, 0.5 * (v0 + steady.envelope_mps), power_w)
     }
 
     /// How many of the kept steady-cruise steps, up to `most`, follow one another from `s0`
@@ -515,6 +521,7 @@ impl Adc<'_> {
                         resistance_n: f0.resistance_n(),
                         envelope_mps,
                         needed_n,
+                        effort_n: (self.effort_n(v0), self.effort_n(0.5 * (v0 + envelope_mps))),
                         until,
                         level,
                     };
@@ -523,6 +530,16 @@ impl Adc<'_> {
         }
         step
     }
+}
+
+/// A force `f` at `v` limited by the power the bus can feed (never below zero).
+#[inline(always)]
+fn power_limited(f: f64, v: f64, power_w: f64) -> f64 {
+    let mut f = f;
+    if v > 0.0 {
+        f = f.min(power_w / v);
+    }
+    f.max(0.0)
 }
 
 /// A net wheel force (> 0 traction, < 0 braking) with the resistances.
