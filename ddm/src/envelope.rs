@@ -20,10 +20,10 @@ pub struct Envelope {
     ds: f64,
     /// v² of the envelope at each grid node.
     v2: Vec<f64>,
-    /// The static limit (stage 1) at each grid node, m/s, before `cap_mps`: an envelope
+    /// The static limit (stage 1), m/s, before `cap_mps`: an envelope
     /// [`capped`](Self::capped) shares the limits of the one it was taken from (only a recorded
     /// run reads them), and caps them as it reads.
-    limit: std::sync::Arc<Vec<f64>>,
+    limit: std::sync::Arc<StaticLimits>,
     /// The cap on `limit`, m/s (`INFINITY` for none).
     cap_mps: f64,
     /// The braking curves were drawn at this one deceleration throughout (the shortcut of
@@ -37,6 +37,56 @@ pub struct Envelope {
     /// and max round nothing) — so that the trials of a search, one cap each, share one
     /// set of peaks, worked out where one is first asked for.
     source: Option<std::sync::Arc<Envelope>>,
+}
+
+/// Stage 1, the most restrictive limit under the train at each grid node: each limit below the
+/// top speed over its nodes, laid out node by node only when first read (a recorded run's
+/// `limit_at`; the envelope's v² is built from the same ranges directly).
+#[derive(Debug)]
+struct StaticLimits {
+    top: f64,
+    nodes: usize,
+    /// (first node, last node, limit m/s), in the profile's order.
+    ranges: Vec<(usize, usize, f64)>,
+    laid_out: std::sync::OnceLock<Vec<f64>>,
+}
+
+impl StaticLimits {
+    fn at_nodes(&self) -> &[f64] {
+        self.laid_out.get_or_init(|| {
+            let mut limit = vec![self.top; self.nodes];
+            for &(from, to, l) in &self.ranges {
+                // `min` of two numbers, written as a select (no NaN here) so that it runs wide.
+                for v in &mut limit[from..=to] {
+                    *v = if l < *v { l } else { *v };
+                }
+            }
+            limit
+        })
+    }
+}
+
+/// The last `i < j` at which a braking curve of `step` (the v² it gains a node) starts:
+/// `v2[i + 1] + step < v2[i]`; `None` where there is none. Chunks are tested whole (no early
+/// exit, so the comparisons run side by side), the one that has it searched from its end.
+#[inline]
+fn last_curve_start(v2: &[f64], j: usize, step: f64) -> Option<usize> {
+    const CHUNK: usize = 32;
+    let starts = |lo: usize, hi: usize| (lo..hi).rev().find(|&i| v2[i + 1] + step < v2[i]);
+    let mut hi = j;
+    while hi >= CHUNK {
+        let lo = hi - CHUNK;
+        let w: &[f64; CHUNK + 1] = v2[lo..=hi].try_into().expect("a chunk and the node after it");
+        let mut any = false;
+        for k in 0..CHUNK {
+            any |= w[k + 1] + step < w[k];
+        }
+        if any {
+            return starts(lo, hi);
+        }
+        hi = lo;
+    }
+    starts(0, hi)
 }
 
 /// A braking curve that cannot be built: the brakes cannot hold the train on the gradient.
@@ -154,20 +204,27 @@ impl Envelope {
         // Stage 1: the most restrictive limit under the train, one cell of margin each side:
         // subsection j limits every node s with start_j − ds < s < end_j + L + ds. The lead-in's
         // subsections (before 0) limit the start while the tail is still on them.
-        let mut limit = vec![top; n];
+        let mut ranges = Vec::new();
         for (j, &l) in profile.limit_mps.iter().enumerate() {
             if l >= top || profile.bounds[j + 1] + profile.train_length_m + ds < 0.0 {
                 continue;
             }
             let from = ((profile.bounds[j] - ds) / ds).floor().max(0.0) as usize;
             let to = (((profile.bounds[j + 1] + profile.train_length_m + ds) / ds).ceil() as usize).min(n - 1);
-            for v in &mut limit[from..=to] {
-                *v = v.min(l);
+            ranges.push((from, to, l));
+        }
+        // v² of the limits, laid out from the same ranges: squaring is monotone in floating
+        // point too, so the least of the squares is the square of the least limit, bit for bit.
+        let mut v2 = vec![top * top; n];
+        for &(from, to, l) in &ranges {
+            let l2 = l * l;
+            for v in &mut v2[from..=to] {
+                *v = if l2 < *v { l2 } else { *v };
             }
         }
+        let limit = StaticLimits { top, nodes: n, ranges, laid_out: Default::default() };
 
         // Stage 2: braking curves, one backward sweep from the stop.
-        let mut v2: Vec<f64> = limit.iter().map(|v| v * v).collect();
         v2[n - 1] = 0.0;
         let constant = if shortcut { constant_deceleration(vehicle, profile, top, brake) } else { None };
         // Where even the weakest braking the driver may rely on (0.02 m/s²) stays above the
@@ -186,7 +243,7 @@ impl Envelope {
             let step = 2.0 * a * ds;
             debug_assert!(step >= weakest);
             let mut j = n - 1;
-            while let Some(start) = v2[..=j].windows(2).rposition(|w| w[1] + step < w[0]) {
+            while let Some(start) = last_curve_start(&v2, j, step) {
                 let mut k = start;
                 v2[k] = v2[k + 1] + step;
                 while k > 0 && v2[k] + step < v2[k - 1] {
@@ -286,7 +343,9 @@ impl Envelope {
     #[inline]
     fn locate(&self, s: f64) -> (usize, f64) {
         let x = (s / self.ds).max(0.0);
-        let i = (x as usize).min(self.v2.len() - 2);
+        // Through i64: x ≥ 0 (NaN is 0 here), where both conversions saturate alike, and the
+        // signed one is a single instruction on x86-64 (the unsigned one branches).
+        let i = (x as i64 as usize).min(self.v2.len() - 2);
         (i, (x - i as f64).min(1.0))
     }
 
@@ -301,7 +360,8 @@ impl Envelope {
     #[inline]
     pub fn limit_at(&self, s: f64) -> f64 {
         let (i, _) = self.locate(s);
-        self.limit[i].min(self.limit[i + 1]).min(self.cap_mps)
+        let limit = self.limit.at_nodes();
+        limit[i].min(limit[i + 1]).min(self.cap_mps)
     }
 
     /// The highest speed of the envelope.
