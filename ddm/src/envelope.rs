@@ -39,30 +39,32 @@ pub struct Envelope {
     source: Option<std::sync::Arc<Envelope>>,
 }
 
-/// Stage 1, the most restrictive limit under the train at each grid node: each limit below the
-/// top speed over its nodes, laid out node by node only when first read (a recorded run's
-/// `limit_at`; the envelope's v² is built from the same ranges directly).
+/// Stage 1, the most restrictive limit under the train at each grid node, as each limit below
+/// the top speed over its range of nodes: the envelope's v² is laid out from them, and a
+/// recorded run's `limit_at` reads them where it looks (no node array).
+///
+/// Invariant: the ranges are in the profile's order, and both their first and their last
+/// nodes rise with it (a subsection's nodes start and end after its predecessor's), so those
+/// over a node are one run of them.
 #[derive(Debug)]
 struct StaticLimits {
     top: f64,
-    nodes: usize,
-    /// (first node, last node, limit m/s), in the profile's order.
+    /// (first node, last node, limit m/s).
     ranges: Vec<(usize, usize, f64)>,
-    laid_out: std::sync::OnceLock<Vec<f64>>,
 }
 
 impl StaticLimits {
-    fn at_nodes(&self) -> &[f64] {
-        self.laid_out.get_or_init(|| {
-            let mut limit = vec![self.top; self.nodes];
-            for &(from, to, l) in &self.ranges {
-                // `min` of two numbers, written as a select (no NaN here) so that it runs wide.
-                for v in &mut limit[from..=to] {
-                    *v = if l < *v { l } else { *v };
-                }
+    /// The lower limit of nodes `i` and `i + 1`: the least of the ranges over either.
+    fn of_pair(&self, i: usize) -> f64 {
+        let first = self.ranges.partition_point(|r| r.1 < i);
+        let mut limit = self.top;
+        for &(from, _, l) in &self.ranges[first..] {
+            if from > i + 1 {
+                break;
             }
-            limit
-        })
+            limit = limit.min(l);
+        }
+        limit
     }
 }
 
@@ -222,7 +224,8 @@ impl Envelope {
                 *v = if l2 < *v { l2 } else { *v };
             }
         }
-        let limit = StaticLimits { top, nodes: n, ranges, laid_out: Default::default() };
+        debug_assert!(ranges.windows(2).all(|w| w[0].0 <= w[1].0 && w[0].1 <= w[1].1));
+        let limit = StaticLimits { top, ranges };
 
         // Stage 2: braking curves, one backward sweep from the stop.
         v2[n - 1] = 0.0;
@@ -360,8 +363,7 @@ impl Envelope {
     #[inline]
     pub fn limit_at(&self, s: f64) -> f64 {
         let (i, _) = self.locate(s);
-        let limit = self.limit.at_nodes();
-        limit[i].min(limit[i + 1]).min(self.cap_mps)
+        self.limit.of_pair(i).min(self.cap_mps)
     }
 
     /// The highest speed of the envelope.
@@ -487,6 +489,53 @@ mod tests {
             }
         }
         assert!(taken > 40, "shortcut taken in {taken} of 84 envelopes");
+    }
+
+    /// The limit under the train read from the limits' ranges is, at every node and between
+    /// nodes, the lower of the two nodes' limits laid out node by node (stage 1 as a
+    /// per-node array: each subsection's limit over its nodes, the train's length and a cell
+    /// each side), over the validation line (with its lead-ins) and a line of short
+    /// subsections with their limits up and down.
+    #[test]
+    fn the_limit_under_the_train_is_the_lower_of_its_nodes_laid_out() {
+        let ulm = crate::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
+        let mut short = ulm.sections[3].clone();
+        short.subsections = (0..40)
+            .map(|k| crate::track::Subsection {
+                length_m: 20.0 + 37.0 * (k % 5) as f64,
+                max_speed_kmh: [160.0, 40.0, 80.0, 60.0, 120.0, 30.0][k % 6],
+                ..short.subsections[0].clone()
+            })
+            .collect();
+        let mut compared = 0;
+        for name in ["vt612", "br218-n-wagen"] {
+            let v = Vehicle::load(&root().join(format!("config/vehicles/{name}.toml"))).unwrap();
+            let sections: Vec<_> = ulm.sections.iter().cloned().chain([short.clone(), short.clone()]).collect();
+            for (i, section) in sections.iter().enumerate() {
+                let p = SectionProfile::with_lead_in(&sections[..i], section, v.length_m);
+                let e = Envelope::build(&p, &v, f64::INFINITY, 2.0, BrakeRule::Service).unwrap();
+                let n = e.v2.len();
+                let mut nodes = vec![v.max_speed_mps; n];
+                for (j, &l) in p.limit_mps.iter().enumerate() {
+                    let (lo, hi) = (p.bounds[j] - e.ds, p.bounds[j + 1] + p.train_length_m + e.ds);
+                    for (k, node) in nodes.iter_mut().enumerate() {
+                        let x = k as f64 * e.ds;
+                        if lo < x + e.ds && x - e.ds < hi {
+                            *node = node.min(l);
+                        }
+                    }
+                }
+                for k in 0..n - 1 {
+                    for f in [0.0, 0.5] {
+                        let s = (k as f64 + f) * e.ds;
+                        let (j, _) = e.locate(s);
+                        assert_eq!(e.limit_at(s), nodes[j].min(nodes[j + 1]), "{name}, section {i}, {s} m");
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert!(compared > 100_000, "{compared}");
     }
 
     /// An envelope capped from the uncapped one reads, at every node and between nodes, as
