@@ -330,8 +330,25 @@ impl Envelope {
         let n = self.v2.len();
         let last = (i + 1).saturating_add(nodes).min(n);
         let level = self.v2[i];
-        // k: the first node after i with another v², or `last`.
-        let k = (i + 1..last).find(|&k| self.v2[k] != level).unwrap_or(last);
+        // k: the first node after i with another v², or `last` — tested a chunk at a time
+        // without an early exit (the comparisons side by side), then searched in the chunk.
+        let first_other = |lo: usize, hi: usize| (lo..hi).find(|&k| self.v2[k] != level);
+        const CHUNK: usize = 32;
+        let mut lo = i + 1;
+        let mut k = None;
+        while lo + CHUNK <= last {
+            let w: &[f64; CHUNK] = self.v2[lo..lo + CHUNK].try_into().expect("a chunk");
+            let mut other = false;
+            for x in w {
+                other |= *x != level;
+            }
+            if other {
+                k = first_other(lo, lo + CHUNK);
+                break;
+            }
+            lo += CHUNK;
+        }
+        let k = k.or_else(|| first_other(lo.min(last), last)).unwrap_or(last);
         // A head between nodes m and m + 1 reads both: level while m + 1 is still in the run.
         if k <= i + 1 {
             s

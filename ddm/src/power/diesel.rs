@@ -32,6 +32,9 @@ pub struct Diesel {
     pub max_power_w: f64,
     curve: Vec<(f64, f64)>,
     chain_efficiency: f64,
+    /// The shaft's rated power, `max_power_w / chain_efficiency`: the load curve's scale,
+    /// worked out once (the same division every step gave).
+    shaft_max_w: f64,
     idle_fuel_w: f64,
     start_stop: bool,
     min_on_time_s: f64,
@@ -50,6 +53,7 @@ impl Diesel {
             max_power_w: f.max_power_kw * 1e3,
             curve: f.efficiency_curve.iter().map(|[x, y]| (*x, *y)).collect(),
             chain_efficiency: f.chain_efficiency,
+            shaft_max_w: f.max_power_kw * 1e3 / f.chain_efficiency,
             idle_fuel_w: f.idle_fuel_kw * 1e3,
             start_stop: f.start_stop,
             min_on_time_s: f.min_on_time_s,
@@ -69,7 +73,7 @@ impl Diesel {
             return (self.idle_fuel_w, 0.0);
         }
         let shaft = power_w / self.chain_efficiency;
-        let eta = interpolate(&self.curve, shaft / (self.max_power_w / self.chain_efficiency));
+        let eta = interpolate(&self.curve, shaft / self.shaft_max_w);
         ((shaft / eta).max(self.idle_fuel_w), eta)
     }
 
