@@ -18,7 +18,7 @@
 use std::str::FromStr;
 
 use crate::envelope::Envelope;
-use crate::physics::{G, adhesion_coefficient, sin_of_inclination};
+use crate::physics::{G, adhesion_coefficient, per_step};
 use crate::profile::SectionProfile;
 use crate::vehicle::Vehicle;
 
@@ -215,10 +215,10 @@ impl Adc<'_> {
     #[inline(always)]
     pub fn resistances(&self, v: f64, s: f64) -> Forces {
         let m = self.vehicle.mass_kg;
-        let (grade, curve) = self.profile.train_mean(s);
+        let (sin, curve) = self.profile.train_slope(s);
         let (rolling, bearing, drag) = self.vehicle.resistance.parts(v);
         Forces {
-            gradient_n: -m * G * sin_of_inclination(grade),
+            gradient_n: -m * G * sin,
             rolling_n: rolling,
             bearing_n: bearing,
             drag_n: drag,
@@ -478,7 +478,7 @@ impl Adc<'_> {
         }
         let vm = 0.5 * (v0 + v1);
         let r = self.resistances(vm, 0.5 * (s0 + s1));
-        let needed_n = mr * (v1 - v0) / dt + r.resistance_n();
+        let needed_n = per_step(mr * (v1 - v0), dt) + r.resistance_n();
         let needed = needed_n.min(self.max_traction_n(vm, power_w));
         let forces = split_force(needed, r);
         let envelope_mps = v1;

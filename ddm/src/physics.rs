@@ -45,6 +45,13 @@ pub fn equivalent_curve_radius_m(permille: f64) -> Option<f64> {
     Some(if wide >= 300.0 { wide } else { (500.0 / permille.min(25.0) + 30.0).min(300.0) })
 }
 
+/// `x / dt`, without the division where `dt` is 1 (the default step), where it is exactly
+/// `x`: a step's rates are on the chain of dependent operations that sets a step's time.
+#[inline(always)]
+pub fn per_step(x: f64, dt: f64) -> f64 {
+    if dt == 1.0 { x } else { x / dt }
+}
+
 /// sin α for an inclination given as a ratio (rise over run).
 #[inline]
 pub fn sin_of_inclination(ratio: f64) -> f64 {

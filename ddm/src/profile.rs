@@ -10,7 +10,7 @@
 //! takes. Only the first section of a track has none; there its first subsection continues
 //! backwards (what lies before the line's first station is not in the track).
 
-use crate::physics::{KMH, curve_resistance_permille};
+use crate::physics::{KMH, curve_resistance_permille, sin_of_inclination};
 use crate::track::{Section, Subsection, SupplyType};
 
 /// One subsection as the look-ups use it. `lo`/`hi` bound the positions it answers for (the
@@ -24,6 +24,9 @@ struct Cell {
     start: f64,
     altitude: f64,
     inclination: f64,
+    /// `sin_of_inclination(inclination)`, worked out once: what a train standing on this
+    /// subsection alone feels of it.
+    sin_inclination: f64,
     curve_cum: f64,
     curve_permille: f64,
 }
@@ -108,6 +111,7 @@ impl SectionProfile {
                 start: s,
                 altitude: h,
                 inclination,
+                sin_inclination: sin_of_inclination(inclination),
                 curve_cum: c,
                 curve_permille: curve,
             });
@@ -185,6 +189,22 @@ impl SectionProfile {
         let (h1, c1) = self.cumulative_in(i1, head);
         let (h0, c0) = self.cumulative_in(i0, head - l);
         ((h1 - h0) / l, (c1 - c0) / l)
+    }
+
+    /// [`train_mean`](Self::train_mean) with the inclination as its sine (the gradient force
+    /// per unit weight): the subsection's own, worked out once, where the whole train stands
+    /// on one; else the sine of the mean, as `sin_of_inclination` gives it.
+    #[inline]
+    pub fn train_slope(&self, head: f64) -> (f64, f64) {
+        let l = self.train_length_m;
+        if l > 0.0 {
+            let (i1, i0) = (self.index_with(head, &self.hint), self.index_with(head - l, &self.tail_hint));
+            if i1 == i0 {
+                return (self.cells[i1].sin_inclination, self.cells[i1].curve_permille);
+            }
+        }
+        let (grade, curve) = self.train_mean(head);
+        (sin_of_inclination(grade), curve)
     }
 
     /// Where the train whose head is at `head` lies within one subsection (or the train has no

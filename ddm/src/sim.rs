@@ -4,7 +4,7 @@
 
 use crate::driver::{Adc, DriveParams, DriverPhase, DrivingState, Steady, Strategy};
 use crate::envelope::{BrakeRule, Envelope, SharedEnvelopes};
-use crate::physics::{G, KMH};
+use crate::physics::{G, KMH, per_step};
 use crate::power::{Books, EnergyManager, ModuleKind, ModuleTotals, StepContext};
 use crate::profile::SectionProfile;
 use crate::track::Track;
@@ -588,7 +588,7 @@ impl Run<'_> {
                 });
             }
             let ds = step.s1 - s;
-            let mean_v = if step.dt_s > 0.0 { ds / step.dt_s } else { 0.0 };
+            let mean_v = if step.dt_s > 0.0 { per_step(ds, step.dt_s) } else { 0.0 };
             let traction_w = step.forces.traction_n * mean_v;
             let brake_w = step.forces.brake_n * mean_v;
             let dyn_limit = (vehicle.dynamic_brake_force_n * mean_v).min(vehicle.dynamic_brake_power_w);
