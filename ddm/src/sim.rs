@@ -545,22 +545,18 @@ impl Run<'_> {
         let merge =
             if em.splits_steady_demand_once() { (self.opts.cruise_dt_s / dt + 1e-9).floor() as usize } else { 1 };
         for _ in 0..max_steps {
-            let mut ctx = Self::context(profile, s, v, dt);
-            let mut merged = None;
-            if let Some(n) = adc.steady_span(&steady, s, v, dt, &phase, merge) {
-                let long = StepContext { dt_s: n as f64 * dt, ..ctx };
-                let power = em.traction_limit_w(&long);
-                if let Some(step) = adc.merged_steady(&steady, s, v, dt, power, &phase, n) {
-                    merged = Some((step, power));
-                    ctx = long;
-                }
-            }
-            let (step, power) = match merged {
-                Some(m) => m,
-                None => {
-                    let power = em.traction_limit_w(&ctx);
-                    (adc.step_steady(s, v, dt, power, &mut phase, &mut steady), power)
-                }
+            let ctx = Self::context(profile, s, v, dt);
+            let merged = if merge > 1 { merged_cruise(&adc, em, &steady, &ctx, (s, v), &phase, merge) } else { None };
+            // The driver's step written straight into `step` where none merged: moved through
+            // a tuple, it cost the runs of trains with a storage 5 % of their time (its fields,
+            // just stored one by one, read back wide).
+            let power = match merged {
+                Some((_, power)) => power,
+                None => em.traction_limit_w(&ctx),
+            };
+            let step = match merged {
+                Some((step, _)) => step,
+                None => adc.step_steady(s, v, dt, power, &mut phase, &mut steady),
             };
             if step.v1 <= 0.0 && !step.arrived && v <= 0.0 {
                 // Nothing to drive with is not a stall: the power system feeds nothing here.
@@ -982,6 +978,26 @@ impl CappedTime {
         }
         None
     }
+}
+
+/// A steady cruise's kept steps from `(s, v)` merged into one of up to `merge` steps, where
+/// they still repeat at the bus's power over the whole time (asked of `em` for it), with
+/// that power; `None` where fewer than two merge. Kept out of the drive loop, whose other
+/// steps (every step of a train with a storage) then run as they did without it.
+#[inline(never)]
+fn merged_cruise(
+    adc: &Adc,
+    em: &mut EnergyManager,
+    steady: &Steady,
+    ctx: &StepContext,
+    (s, v): (f64, f64),
+    phase: &DriverPhase,
+    merge: usize,
+) -> Option<(crate::driver::Step, f64)> {
+    let dt = ctx.dt_s;
+    let n = adc.steady_span(steady, s, v, dt, phase, merge)?;
+    let power = em.traction_limit_w(&StepContext { dt_s: n as f64 * dt, ..*ctx });
+    adc.merged_steady(steady, s, v, dt, power, phase, n).map(|step| (step, power))
 }
 
 #[allow(clippy::too_many_arguments)]
