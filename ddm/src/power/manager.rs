@@ -435,7 +435,7 @@ impl EnergyManager {
     /// wheel the bus can feed this step.
     pub fn traction_limit_w(&mut self, ctx: &StepContext) -> f64 {
         for (l, m) in self.limits.iter_mut().zip(&self.modules) {
-            *l = m.limits(ctx);
+            m.limits_into(ctx, l);
         }
         let supply: f64 = self.limits.iter().map(|l| l.max_out_w).sum();
         ((supply - self.aux.demand_w(ctx)) * self.efficiency).max(0.0)

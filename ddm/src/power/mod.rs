@@ -200,6 +200,14 @@ pub trait PowerModule: Send + Sync + std::fmt::Debug {
     fn kind(&self) -> ModuleKind;
     /// Phase 1: what the module can deliver or absorb this step.
     fn limits(&self, ctx: &StepContext) -> Limits;
+    /// [`limits`](Self::limits) written into `out`: through `dyn`, a returned `Limits` lands
+    /// in a temporary, stored field by field, and is then copied wide into place — a load
+    /// that waits for the stores (2.7 % of a storage train's run); compiled per module, this
+    /// stores the fields where they go.
+    #[inline]
+    fn limits_into(&self, ctx: &StepContext, out: &mut Limits) {
+        *out = self.limits(ctx);
+    }
     /// Phase 2: take `bus_w` (within the limits stated), update the state, return the flow.
     fn apply(&mut self, bus_w: f64, ctx: &StepContext) -> Flow;
     /// What the module would deliver (> 0) or absorb (< 0) this step if asked `request_w`:
