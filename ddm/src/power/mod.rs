@@ -107,18 +107,23 @@ impl ModuleKind {
 }
 
 /// What a module did in one step, in W (power) — the entries of the energy books.
+///
+/// The field order is chosen for speed: `loss_w` and `fuel_w` not side by side, so that the
+/// energy manager's totals (loss and fuel, side by side in `ModuleTotals`) are not summed
+/// from one wide load of a `Flow` that `apply` has just stored field by field (a load that
+/// waits for the stores: VT612 on Ulm, 3 % of a run).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Flow {
     /// Delivered to the bus (> 0) or taken from it (< 0).
     pub bus_w: f64,
     /// Converted to heat inside the module.
     pub loss_w: f64,
-    /// Chemical power drawn from the tank (diesel or hydrogen, lower heating value).
-    pub fuel_w: f64,
     /// Drawn from the wayside supply (> 0) or fed back into it (< 0).
     pub external_w: f64,
     /// Consumed by a load (auxiliaries) or dissipated by the backup brake.
     pub consumed_w: f64,
+    /// Chemical power drawn from the tank (diesel or hydrogen, lower heating value).
+    pub fuel_w: f64,
 }
 
 /// Totals of one module over a run or a section, in J (and the extremes seen).
