@@ -402,14 +402,17 @@ impl Adc<'_> {
             let e = self.envelope.speed_at(s);
             if phase.cruising { e.min(cruise) } else { e }
         };
+        // `v <= target(s, phase)`, without the envelope's square root where it is not needed.
+        let within =
+            |s: f64, v: f64, phase: &DriverPhase| (!phase.cruising || v <= cruise) && self.envelope.allows(s, v);
 
         // Free step: max effort, or coasting.
         let (f0, a0, vp, sp) = self.predict(s0, v0, dt, power_w, phase.coasting);
         // Where even the first-order prediction overshoots the target, the step follows the
         // envelope below (which still caps the force at max effort): skip the second stage.
-        if vp <= target(sp, phase) && sp < len {
+        if within(sp, vp, phase) && sp < len {
             let (s1, v1, mean) = self.correct(s0, v0, dt, power_w, phase.coasting, &f0, vp, sp);
-            if v1 <= target(s1, phase) && s1 < len {
+            if within(s1, v1, phase) && s1 < len {
                 let state = if phase.coasting { DrivingState::Coast } else { DrivingState::Accelerate };
                 // Strategy 3: coast once the cruise speed is passed on the way up.
                 if phase.coasting && v1 <= cruise {

@@ -376,6 +376,25 @@ impl Envelope {
         (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0).sqrt()
     }
 
+    /// Whether speed `v` is within the envelope at `s`: `v <= speed_at(s)`, bit for bit, the
+    /// square root taken only where `v²` is within 1e-14 of the envelope's v² (each of v²,
+    /// the bound and the root is rounded by at most 2⁻⁵³ of itself, so farther apart the
+    /// comparison of squares decides it as the root would). The free step asks this twice a
+    /// step; a root is a long wait.
+    #[inline]
+    pub fn allows(&self, s: f64, v: f64) -> bool {
+        let (i, f) = self.locate(s);
+        let x = (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0);
+        let q = v * v;
+        if v >= 0.0 && q < x * (1.0 - 1e-14) {
+            true
+        } else if v > 0.0 && q > x * (1.0 + 1e-14) {
+            false
+        } else {
+            v <= x.sqrt()
+        }
+    }
+
     /// The static limit under the train (stage 1) at `s`; the lower of the two nodes around it.
     #[inline]
     pub fn limit_at(&self, s: f64) -> f64 {
@@ -553,6 +572,43 @@ mod tests {
             }
         }
         assert!(compared > 100_000, "{compared}");
+    }
+
+    /// `allows(s, v)` is `v <= speed_at(s)` for every speed tried: at and next to the
+    /// envelope's speed (a few units in the last place either way, where only the root can
+    /// tell), well apart, zero, and at the stop where the envelope is 0.
+    #[test]
+    fn allows_is_the_comparison_with_the_envelopes_speed() {
+        let track = crate::read_track(&root().join("data/tracks/ulm-oberstdorf.xml")).unwrap();
+        let v = Vehicle::load(&root().join("config/vehicles/vt612.toml")).unwrap();
+        let (mut close, mut total) = (0usize, 0usize);
+        for (i, section) in track.sections.iter().enumerate() {
+            let p = SectionProfile::with_lead_in(&track.sections[..i], section, v.length_m);
+            let e = Envelope::build(&p, &v, f64::INFINITY, 2.0, BrakeRule::Service).unwrap();
+            let mut s = 0.0;
+            while s <= p.length_m + 3.0 {
+                let e_v = e.speed_at(s);
+                let mut speeds = vec![0.0, -0.0, 0.5 * e_v, 2.0 * e_v + 1.0, e_v * (1.0 + 1e-13), e_v * (1.0 - 1e-13)];
+                let mut u = e_v;
+                for _ in 0..6 {
+                    u = u.next_down();
+                    speeds.push(u);
+                }
+                u = e_v;
+                for _ in 0..6 {
+                    u = u.next_up();
+                    speeds.push(u);
+                }
+                speeds.push(e_v);
+                for w in speeds {
+                    assert_eq!(e.allows(s, w), w <= e_v, "section {i}, {s} m, {w} m/s against {e_v} m/s");
+                    close += usize::from((w - e_v).abs() <= 8.0 * f64::EPSILON * e_v);
+                    total += 1;
+                }
+                s += 0.731;
+            }
+        }
+        assert!(close > total / 2, "{close} of {total} next to the envelope");
     }
 
     /// An envelope capped from the uncapped one reads, at every node and between nodes, as
