@@ -165,17 +165,9 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
     // most cruise steps repeated. The power the bus offers changes every step, as a storage's
     // or a fuel cell's limits do: a kept step holds at another power only where the power does
     // not bind.
-    let mut short = Vec::new();
-    for k in 0..60 {
-        let kmh = if k == 31 { 60.0 } else { 120.0 };
-        short.push(sub(90.0 + 13.0 * (k % 7) as f64, [0.0, 4.0, -6.0, 12.0][k % 4], kmh));
-    }
+    let short = short_subsections(90.0, 13.0);
     let tracks = [ulm_track(), track(vec![short.clone(), short])];
-    let mut names: Vec<_> = std::fs::read_dir(root().join("config/vehicles"))
-        .unwrap()
-        .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
+    let names = library_vehicles();
     let (mut steps, mut repeated, mut cruise) = (0usize, 0usize, 0usize);
     for name in &names {
         let v = vehicle(name);
@@ -233,22 +225,14 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     // agree to that; every row of the merged time series is a row of the other's at the same
     // time, place and speed, its fuel used so far the same. Where a storage is, the runs are
     // the same bit for bit.
-    let mut short = Vec::new();
-    for k in 0..60 {
-        let kmh = if k == 31 { 60.0 } else { 120.0 };
-        short.push(sub(400.0 + 130.0 * (k % 7) as f64, [0.0, 4.0, -6.0, 12.0][k % 4], kmh));
-    }
+    let short = short_subsections(400.0, 130.0);
     // The same under the wire (the EMUs run; a battery train charges from it).
     let wired: Vec<_> = short
         .iter()
         .map(|s| ddm::track::Subsection { supply_type: ddm::track::SupplyType::Overhead, ..s.clone() })
         .collect();
     let tracks = [ulm_track(), track(vec![short.clone(), short]), track(vec![wired.clone(), wired])];
-    let mut names: Vec<_> = std::fs::read_dir(root().join("config/vehicles"))
-        .unwrap()
-        .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
+    let names = library_vehicles();
     let (mut merged_rows, mut rows, mut storage_runs, mut wire_runs) = (0usize, 0usize, 0usize, 0usize);
     for name in &names {
         let v = vehicle(name);
@@ -327,4 +311,25 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     assert!(storage_runs > 0 && wire_runs > 0, "storage trains {storage_runs}, trains under the wire {wire_runs}");
     // Steady cruise is half the validation line's steps: merging must shorten the series.
     assert!(merged_rows * 10 < rows * 7, "{merged_rows} rows merged against {rows}");
+}
+
+/// Every vehicle of the library, by file stem, sorted.
+fn library_vehicles() -> Vec<String> {
+    let mut names: Vec<_> = std::fs::read_dir(root().join("config/vehicles"))
+        .unwrap()
+        .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// Sixty subsections of `shortest_m` plus up to six times `step_m`, gradients 0, 4, −6 and
+/// 12 ‰ in turn, 120 km/h with one 60 km/h restriction.
+fn short_subsections(shortest_m: f64, step_m: f64) -> Vec<ddm::track::Subsection> {
+    (0..60)
+        .map(|k| {
+            let kmh = if k == 31 { 60.0 } else { 120.0 };
+            sub(shortest_m + step_m * (k % 7) as f64, [0.0, 4.0, -6.0, 12.0][k % 4], kmh)
+        })
+        .collect()
 }
