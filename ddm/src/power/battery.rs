@@ -3,7 +3,7 @@
 //! the integral of the cell power and stays inside its window.
 
 use super::{BatteryFile, Flow, History, Limits, ModuleKind, PowerModule, StepContext};
-use crate::physics::interpolate;
+use crate::physics::{interpolate, per_step};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BatteryState {
@@ -115,12 +115,12 @@ impl Battery {
         } else {
             self.skip.iter().position(|&(_, into)| y <= into)
         };
-        self.cell_power_from(bus_w, first.unwrap_or(0))
+        self.cell_power_from(bus_w, y, first.unwrap_or(0))
     }
 
-    /// `cell_power`, trying the segments from `first` on.
-    fn cell_power_from(&self, bus_w: f64, first: usize) -> f64 {
-        let y = bus_w.abs() / self.capacity_wh;
+    /// `cell_power`, trying the segments from `first` on; `y` is the bus C-rate,
+    /// `|bus_w| / capacity_wh`.
+    fn cell_power_from(&self, bus_w: f64, y: f64, first: usize) -> f64 {
         let d = self.dcdc;
         for &(from, to, a, b) in &self.segments[first..] {
             let x = if bus_w > 0.0 {
@@ -181,8 +181,9 @@ impl PowerModule for Battery {
 
     fn limits(&self, ctx: &StepContext) -> Limits {
         let dt = ctx.dt_s.max(1e-9);
-        let out_cell = self.max_discharge_w.min(((self.state.soc - self.soc_min) * self.capacity_j / dt).max(0.0));
-        let in_cell = self.max_charge_w.min(((self.soc_max - self.state.soc) * self.capacity_j / dt).max(0.0));
+        let out_cell =
+            self.max_discharge_w.min(per_step((self.state.soc - self.soc_min) * self.capacity_j, dt).max(0.0));
+        let in_cell = self.max_charge_w.min(per_step((self.soc_max - self.state.soc) * self.capacity_j, dt).max(0.0));
         // A hair inside the limits, so that the efficiency fixed point in `apply` cannot
         // carry the cells past them.
         const INSIDE: f64 = 1.0 - 1e-9;
@@ -264,7 +265,11 @@ mod tests {
                 let bus = top * 10f64.powf(-9.0 + 9.0 * k as f64 / 4000.0);
                 for bus in [bus, -bus] {
                     let fast = b.cell_power(bus);
-                    assert_eq!(fast.to_bits(), b.cell_power_from(bus, 0).to_bits(), "{bus} W");
+                    assert_eq!(
+                        fast.to_bits(),
+                        b.cell_power_from(bus, bus.abs() / b.capacity_wh, 0).to_bits(),
+                        "{bus} W"
+                    );
                 }
             }
             for &(_, to, a, c) in &b.segments {
@@ -273,7 +278,11 @@ mod tests {
                 for bus in
                     [g, -h, g * (1.0 + 1e-12), -h * (1.0 - 1e-12)].into_iter().filter(|x| x.is_finite() && *x != 0.0)
                 {
-                    assert_eq!(b.cell_power(bus).to_bits(), b.cell_power_from(bus, 0).to_bits(), "{bus} W");
+                    assert_eq!(
+                        b.cell_power(bus).to_bits(),
+                        b.cell_power_from(bus, bus.abs() / b.capacity_wh, 0).to_bits(),
+                        "{bus} W"
+                    );
                 }
             }
             skipped += b.skip.iter().filter(|s| s.0.is_finite()).count();

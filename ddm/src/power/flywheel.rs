@@ -3,6 +3,7 @@
 //! time, also at standstill; charge and discharge pass the one-way efficiency.
 
 use super::{Flow, FlywheelFile, History, Limits, ModuleKind, PowerModule, StepContext};
+use crate::physics::per_step;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FlywheelState {
@@ -67,8 +68,8 @@ impl PowerModule for Flywheel {
         let dt = ctx.dt_s.max(1e-9);
         let w = self.state.speed_rad_s;
         let spin = self.k * w * w;
-        let usable = (0.5 * self.inertia * (w * w - self.w_min * self.w_min) / dt - spin).max(0.0);
-        let room = (0.5 * self.inertia * (self.w_max * self.w_max - w * w) / dt + spin).max(0.0);
+        let usable = (per_step(0.5 * self.inertia * (w * w - self.w_min * self.w_min), dt) - spin).max(0.0);
+        let room = (per_step(0.5 * self.inertia * (self.w_max * self.w_max - w * w), dt) + spin).max(0.0);
         Limits {
             max_out_w: self.max_power_w.min(0.9 * usable) * self.efficiency,
             max_in_w: self.max_power_w.min(0.9 * room) / self.efficiency,

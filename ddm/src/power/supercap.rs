@@ -3,6 +3,7 @@
 //! behind a DC/DC converter (paper, Figure 5). E = ½·C·V².
 
 use super::{Flow, History, Limits, ModuleKind, PowerModule, StepContext, SupercapFile};
+use crate::physics::per_step;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SupercapState {
@@ -29,6 +30,10 @@ pub struct Supercapacitor {
     capacitance_f: f64,
     v_max: f64,
     v_min: f64,
+    /// `v_min²` and `v_max² − v_min²` (the SOC's window in V²), worked out once: the same
+    /// products every step gave.
+    v_min2: f64,
+    window_v2: f64,
     esr: f64,
     r_iso: f64,
     i_max: f64,
@@ -45,6 +50,8 @@ impl Supercapacitor {
             capacitance_f: f.capacitance_f,
             v_max: f.voltage_max_v,
             v_min: f.voltage_min_v,
+            v_min2: f.voltage_min_v * f.voltage_min_v,
+            window_v2: f.voltage_max_v * f.voltage_max_v - f.voltage_min_v * f.voltage_min_v,
             esr: f.esr_ohm,
             r_iso: f.r_iso_ohm,
             i_max: f.max_current_a,
@@ -83,10 +90,10 @@ impl PowerModule for Supercapacitor {
         // Discharge: the current limit, the matched-load maximum (i = V/2R), and the internal
         // energy down to V_min (10 % margin for the voltage change within the step).
         let leak = v * v / self.r_iso;
-        let usable = (half_c * (v * v - self.v_min * self.v_min) / dt - leak).max(0.0);
+        let usable = (per_step(half_c * (v * v - self.v_min2), dt) - leak).max(0.0);
         let i_out = self.i_max.min(if r > 0.0 { v / (2.0 * r) } else { f64::INFINITY }).min(0.9 * usable / v);
         // Charge: the current limit and the room up to V_max.
-        let room = (half_c * (self.v_max * self.v_max - v * v) / dt).max(0.0);
+        let room = per_step(half_c * (self.v_max * self.v_max - v * v), dt).max(0.0);
         let i_in = self.i_max.min(0.9 * room / v);
         Limits {
             max_out_w: self.terminal_out_w(i_out).max(0.0) * self.dcdc,
@@ -129,7 +136,7 @@ impl PowerModule for Supercapacitor {
     }
     fn soc(&self) -> Option<f64> {
         let v = self.state.voltage_v;
-        Some(((v * v - self.v_min * self.v_min) / (self.v_max * self.v_max - self.v_min * self.v_min)).clamp(0.0, 1.0))
+        Some(((v * v - self.v_min2) / self.window_v2).clamp(0.0, 1.0))
     }
     super::module_plumbing!(mass, volume);
 }
