@@ -217,9 +217,10 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
 #[test]
 fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     // Where no storage steers the energy manager, a steady cruise is driven in steps of up to
-    // `cruise_dt_s` (10 s), each standing for so many steps of 1 s with the same forces. Against
-    // the run in steps of 1 s (`cruise_dt_s` = 1), minimum time over the validation line and a
-    // line of short subsections, every vehicle of the library. What may differ is rounding: a
+    // `cruise_dt_s` (10 s), each standing for so many steps of `dt_s` with the same forces.
+    // Against the run in steps of `dt_s` (`cruise_dt_s` = `dt_s`; 1, 0.5 and 2 s), minimum
+    // time over the validation line and a line of short subsections, every vehicle of the
+    // library. What may differ is rounding: a
     // sum of n equal terms against their product, so n·ε of a total over the run's n steps
     // (taken as 8 ε a step). Every section's running time, the energy books and the fuel
     // agree to that; every row of the merged time series is a row of the other's at the same
@@ -236,11 +237,11 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     let (mut merged_rows, mut rows, mut storage_runs, mut wire_runs) = (0usize, 0usize, 0usize, 0usize);
     for name in &names {
         let v = vehicle(name);
-        for t in &tracks {
-            let opts = |cruise_dt_s: f64| ddm::SimOptions { cruise_dt_s, ..Default::default() };
+        for (t, dt_s) in tracks.iter().flat_map(|t| [(t, 1.0), (t, 0.5), (t, 2.0)]) {
+            let opts = |cruise_dt_s: f64| ddm::SimOptions { dt_s, cruise_dt_s, ..Default::default() };
             let (merged, single) = match (
                 ddm::simulate(t, &v, Strategy::MinimumTime, &opts(10.0)),
-                ddm::simulate(t, &v, Strategy::MinimumTime, &opts(1.0)),
+                ddm::simulate(t, &v, Strategy::MinimumTime, &opts(dt_s)),
             ) {
                 (Ok(m), Ok(s)) => (m, s),
                 // An EMU off the wire: the same error, where the train first stands.
@@ -258,7 +259,10 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
             let (a, b) = (merged.series.as_ref().unwrap(), single.series.as_ref().unwrap());
             let tol = 8.0 * f64::EPSILON * b.len() as f64;
             let close = |x: f64, y: f64, what: &str| {
-                assert!((x - y).abs() <= tol * y.abs().max(1.0), "{name}, {what}: {x} merged, {y} in steps of 1 s");
+                assert!(
+                    (x - y).abs() <= tol * y.abs().max(1.0),
+                    "{name}, {dt_s} s, {what}: {x} merged, {y} in steps of {dt_s} s"
+                );
             };
             for (m, s) in merged.sections.iter().zip(&single.sections) {
                 close(m.running_time_s, s.running_time_s, &format!("section {} running time", m.index));
@@ -281,7 +285,7 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
                 while j < b.len() && b.t_s[j] < a.t_s[i] - tol * a.t_s[i].max(1.0) {
                     j += 1;
                 }
-                assert!(j < b.len(), "{name}: merged row at {} s has no row in steps of 1 s", a.t_s[i]);
+                assert!(j < b.len(), "{name}: merged row at {} s has no row in steps of {dt_s} s", a.t_s[i]);
                 close(a.t_s[i], b.t_s[j], "a row's time");
                 // Positions agree to n·ε of the line's length; a speed on a braking curve or at
                 // max effort, v² linear in s, by (a/v)·Δs more (a ≤ 2 m/s²).
