@@ -31,6 +31,14 @@ struct Cell {
     curve_permille: f64,
 }
 
+/// Where a train stands on a profile ([`SectionProfile::span`]).
+enum Span {
+    /// On this subsection (cell) alone.
+    On(usize),
+    /// Across subsections: the mean inclination (ratio) and curve resistance (‰) under it.
+    Across(f64, f64),
+}
+
 #[derive(Debug, Clone)]
 pub struct SectionProfile {
     pub length_m: f64,
@@ -172,23 +180,33 @@ impl SectionProfile {
         (c.altitude + c.inclination * dx, c.curve_cum + c.curve_permille * dx)
     }
 
-    /// Inclination (ratio) and curve resistance (‰) averaged over the train whose head is at `head`.
+    /// Where the train whose head is at `head` stands: on one subsection (a train without
+    /// length stands on the one under its head), or across several, with their inclination
+    /// (ratio) and curve resistance (‰) averaged over its length.
     #[inline]
-    pub fn train_mean(&self, head: f64) -> (f64, f64) {
+    fn span(&self, head: f64) -> Span {
         let l = self.train_length_m;
         if l <= 0.0 {
-            let i = self.index_at(head);
-            return (self.inclination[i], self.curve_permille[i]);
+            return Span::On(self.index_at(head));
         }
         let (i1, i0) = (self.index_with(head, &self.hint), self.index_with(head - l, &self.tail_hint));
         // The whole train on one subsection: its own values, exactly (as the difference of the
         // cumulative values would give them only to rounding).
         if i1 == i0 {
-            return (self.cells[i1].inclination, self.cells[i1].curve_permille);
+            return Span::On(i1);
         }
         let (h1, c1) = self.cumulative_in(i1, head);
         let (h0, c0) = self.cumulative_in(i0, head - l);
-        ((h1 - h0) / l, (c1 - c0) / l)
+        Span::Across((h1 - h0) / l, (c1 - c0) / l)
+    }
+
+    /// Inclination (ratio) and curve resistance (‰) averaged over the train whose head is at `head`.
+    #[inline]
+    pub fn train_mean(&self, head: f64) -> (f64, f64) {
+        match self.span(head) {
+            Span::On(i) => (self.cells[i].inclination, self.cells[i].curve_permille),
+            Span::Across(grade, curve) => (grade, curve),
+        }
     }
 
     /// [`train_mean`](Self::train_mean) with the inclination as its sine (the gradient force
@@ -196,15 +214,10 @@ impl SectionProfile {
     /// on one; else the sine of the mean, as `sin_of_inclination` gives it.
     #[inline]
     pub fn train_slope(&self, head: f64) -> (f64, f64) {
-        let l = self.train_length_m;
-        if l > 0.0 {
-            let (i1, i0) = (self.index_with(head, &self.hint), self.index_with(head - l, &self.tail_hint));
-            if i1 == i0 {
-                return (self.cells[i1].sin_inclination, self.cells[i1].curve_permille);
-            }
+        match self.span(head) {
+            Span::On(i) => (self.cells[i].sin_inclination, self.cells[i].curve_permille),
+            Span::Across(grade, curve) => (sin_of_inclination(grade), curve),
         }
-        let (grade, curve) = self.train_mean(head);
-        (sin_of_inclination(grade), curve)
     }
 
     /// Where the train whose head is at `head` lies within one subsection (or the train has no

@@ -19,9 +19,11 @@ pub struct SimOptions {
     /// Time step while standing in a station, s.
     pub dwell_dt_s: f64,
     /// The longest step of a steady cruise, s: where the train holds a level envelope's
-    /// speed on one subsection, so many steps of `dt_s` are one step (the driver's forces
-    /// are the same in each; the energy manager splits the power once for the whole time,
-    /// as it does for a dwell's `dwell_dt_s`). At or below `dt_s`: every step is `dt_s`.
+    /// speed on one subsection and its energy manager has no storage
+    /// (`EnergyManager::splits_steady_demand_once`), so many steps of `dt_s` are one step (the
+    /// driver's forces are the same in each; the energy manager splits the power once for the
+    /// whole time, as it does for a dwell's `dwell_dt_s`). A train with a storage steps by
+    /// `dt_s`; so does every train at or below `dt_s`.
     /// Default 10 s [E: the merged steps are to rounding the steps they stand for, so the
     /// length only sets how far apart a cruise's rows are in the time series — 300 m at
     /// 108 km/h — and how many steps are left: VT612, Ulm–Oberstdorf, 60 s take 4.6 % fewer
