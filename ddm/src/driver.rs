@@ -197,6 +197,12 @@ pub struct Steady {
 const LEVEL_LOOK_NODES: usize = 1024;
 
 impl Steady {
+    /// The kept step's power at the wheel, traction and braking, W (as the drive loop works
+    /// it out from the step's forces and mean speed).
+    pub fn kept_wheel_w(&self) -> Option<(f64, f64)> {
+        self.kept.map(|k| (k.forces.traction_n * self.v, k.forces.brake_n * self.v))
+    }
+
     fn holds_at(&self, s0: f64, v0: f64, dt: f64, phase: &DriverPhase) -> bool {
         self.kept.is_some() && v0 == self.v && dt == self.dt && *phase == self.phase && s0 >= self.from
     }

@@ -19,15 +19,16 @@ pub struct SimOptions {
     /// Time step while standing in a station, s.
     pub dwell_dt_s: f64,
     /// The longest step of a steady cruise, s: where the train holds a level envelope's
-    /// speed on one subsection and its energy manager has no storage
-    /// (`EnergyManager::splits_steady_demand_once`), so many steps of `dt_s` are one step (the
-    /// driver's forces are the same in each; the energy manager splits the power once for the
-    /// whole time, as it does for a dwell's `dwell_dt_s`). A train with a storage steps by
-    /// `dt_s`; so does every train at or below `dt_s`.
-    /// Default 10 s [E: the merged steps are to rounding the steps they stand for, so the
-    /// length only sets how far apart a cruise's rows are in the time series — 300 m at
-    /// 108 km/h — and how many steps are left: VT612, Ulm–Oberstdorf, 60 s take 4.6 % fewer
-    /// instructions than 10 s].
+    /// speed on one subsection, so many steps of `dt_s` are one step (the driver's forces are
+    /// the same in each; the energy manager splits the power once for the whole time, as it
+    /// does for a dwell's `dwell_dt_s`) — as many as `EnergyManager::steady_steps` allows: all
+    /// without a storage, and with one as far as none of the split's decisions can change.
+    /// At or below `dt_s`, every train steps by `dt_s`.
+    /// Default 10 s [E: without a storage the merged steps are to rounding the steps they
+    /// stand for, so the length only sets how far apart a cruise's rows are in the time series
+    /// — 300 m at 108 km/h — and how many steps are left (VT612, Ulm–Oberstdorf, 60 s take
+    /// 4.6 % fewer instructions than 10 s); with a storage, minimum-time fuel on 11 lines moves
+    /// by at most 1.2·10⁻⁴ of itself, half that at 5 s].
     pub cruise_dt_s: f64,
     /// Grid of the speed envelope, m.
     pub grid_m: f64,
@@ -543,9 +544,8 @@ impl Run<'_> {
         // A generous cap: ten times the time at 1 m/s would take.
         let max_steps = (10.0 * profile.length_m / dt).max(10_000.0) as usize;
         // A steady cruise is driven in steps of up to `cruise_dt_s` (so many kept steps merged),
-        // where the energy manager splits such a step as the steps it stands for.
-        let merge =
-            if em.splits_steady_demand_once() { (self.opts.cruise_dt_s / dt + 1e-9).floor() as usize } else { 1 };
+        // as far as the energy manager's decisions stay as they are.
+        let merge = (self.opts.cruise_dt_s / dt + 1e-9).floor() as usize;
         for _ in 0..max_steps {
             let ctx = Self::context(profile, s, v, dt);
             let merged = if merge > 1 { merged_cruise(&adc, em, &steady, &ctx, (s, v), &phase, merge) } else { None };
@@ -982,10 +982,10 @@ impl CappedTime {
     }
 }
 
-/// A steady cruise's kept steps from `(s, v)` merged into one of up to `merge` steps, where
-/// they still repeat at the bus's power over the whole time (asked of `em` for it), with
-/// that power; `None` where fewer than two merge. Kept out of the drive loop, whose other
-/// steps (every step of a train with a storage) then run as they did without it.
+/// A steady cruise's kept steps from `(s, v)` merged into one of up to `merge` steps, as
+/// many as the energy manager allows (`steady_steps`), where they still repeat at the bus's
+/// power over the whole time (asked of `em` for it), with that power; `None` where fewer than
+/// two merge. Kept out of the drive loop, whose other steps then run as they did without it.
 #[inline(never)]
 fn merged_cruise(
     adc: &Adc,
@@ -998,6 +998,10 @@ fn merged_cruise(
 ) -> Option<(crate::driver::Step, f64)> {
     let dt = ctx.dt_s;
     let n = adc.steady_span(steady, s, v, dt, phase, merge)?;
+    let n = em.steady_steps(ctx, n, steady.kept_wheel_w()?);
+    if n < 2 {
+        return None;
+    }
     let power = em.traction_limit_w(&StepContext { dt_s: n as f64 * dt, ..*ctx });
     adc.merged_steady(steady, s, v, dt, power, phase, n).map(|step| (step, power))
 }

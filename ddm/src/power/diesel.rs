@@ -109,6 +109,26 @@ impl PowerModule for Diesel {
         Flow { bus_w: p, loss_w: fuel_w - p, fuel_w, ..Default::default() }
     }
 
+    fn steady_for_s(&self, dt_s: f64, asked_w: f64) -> f64 {
+        // Running and asked for nothing, a stop waits for the minimum on-time; stopped and
+        // asked for power, a start for the minimum off-time. In the step after it ran out,
+        // what it held back may happen; past that, or where it does what it is asked, nothing
+        // of its own changes.
+        let holds_back = if self.state.on { asked_w <= 0.0 && self.start_stop } else { asked_w > 0.0 };
+        if !holds_back {
+            return f64::INFINITY;
+        }
+        let until = if self.state.on { self.min_on_time_s } else { self.min_off_time_s };
+        let left = until - self.state.time_in_state_s;
+        if left > 0.0 {
+            left
+        } else if left > -dt_s {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    }
+
     fn allow_stop(&mut self, allowed: bool) {
         self.stop_allowed = allowed;
     }

@@ -11,6 +11,8 @@ pub struct FuelCellState {
     pub power_w: f64,
     pub hydrogen_w: f64,
     pub hydrogen_used_kg: f64,
+    /// The last step's power was held by the ramp rate, short of what was asked.
+    pub ramping: bool,
 }
 
 impl FuelCellState {
@@ -102,12 +104,24 @@ impl PowerModule for FuelCell {
         }
     }
 
+    fn steady_for_s(&self, _dt_s: f64, _asked_w: f64) -> f64 {
+        if self.state.ramping { 0.0 } else { f64::INFINITY }
+    }
+
+    fn soc_thresholds(&self) -> Option<(f64, f64)> {
+        Some((self.soc_full_power, self.soc_off))
+    }
+
     fn soc_setpoint_w(&self, buffer_soc: f64) -> Option<f64> {
         Some(self.setpoint_w(buffer_soc))
     }
 
     fn apply(&mut self, bus_w: f64, ctx: &StepContext) -> Flow {
         let p = self.preview_w(bus_w, &self.limits(ctx), ctx);
+        let (low, high) = self.ramp_window(ctx.dt_s);
+        // Held by the ramp (a start too: it goes no further than the ramp allows).
+        self.state.ramping =
+            p > 0.0 && ((p == high && high < self.max_power_w) || (p == low && low > self.min_power_w));
         self.state.on = p > 0.0;
         let h2_w = if p > 0.0 { p / interpolate(&self.curve, p / self.max_power_w) } else { 0.0 };
         self.state.power_w = p;

@@ -238,9 +238,18 @@ impl Architecture {
             totals: vec![ModuleTotals::default(); n + 2],
             books: Books::default(),
             accounting: true,
+            last: LastSplit::default(),
+            merged: (0.0, 0.0),
         })
     }
 }
+
+/// The most a merged steady step may move the buffer's SOC [E: 3 % of its window, so that
+/// what a module works out from its state at the step's start (a supercapacitor's current
+/// from its voltage) is close to what each step it stands for would: with it, the
+/// vt642-supercap's minimum-time fuel on 11 lines moves by at most 1.2·10⁻⁴ of itself
+/// (2.6·10⁻⁵ at 1 %, 4·10⁻⁴ without a limit), and its Ulm run takes 16 % less time than at 1 %].
+pub const MERGED_SOC_STEP: f64 = 0.03;
 
 /// The lowest efficiency a power module's part may state [E: no traction part is built below
 /// a few per cent; the lowest in the library is a diesel at 7 % load, 36 %]. Below, a typo
@@ -420,6 +429,28 @@ pub struct EnergyManager {
     /// Whether steps add to `totals` and `books` (not in a what-if copy, whose books nobody
     /// reads).
     accounting: bool,
+    /// What the last step's split started from, for [`steady_steps`](Self::steady_steps).
+    last: LastSplit,
+    /// A merged step's length (s) as `steady_steps` allowed it, and how far the buffer's SOC
+    /// moves before the middle of the steps it stands for; the next step of that length
+    /// splits at that SOC (then both are cleared).
+    merged: (f64, f64),
+}
+
+/// The last step's demand and the state its split started from.
+#[derive(Debug, Clone, Copy, Default)]
+struct LastSplit {
+    wheel_traction_w: f64,
+    wheel_brake_w: f64,
+    /// The bus demand (propulsion unit and auxiliaries), W.
+    demand_w: f64,
+    dt_s: f64,
+    /// The buffer's SOC (0 without one) and the storages' usable energy, J.
+    soc: f64,
+    usable_j: f64,
+    /// What the primary sources were asked for, before and after what the storages could not
+    /// cover, W.
+    asked_w: (f64, f64),
 }
 
 impl EnergyManager {
@@ -453,11 +484,165 @@ impl EnergyManager {
     /// state that moves with time (the wayside and primary sources' limits and shares follow
     /// the demand alone; a primary source may stop only on a storage). Where a storage is, its
     /// state of charge steers the split (an engine stopped while the storage is above its
-    /// target, a fuel cell set from it, limits at the window's ends), and a longer step moves
-    /// where those decisions change: minutes of a charge-sustaining hybrid's start-stop cycle
-    /// by up to a step, 5 % of its fuel on a sample track with steps of 10 s.
+    /// target, a fuel cell set from it, limits at the window's ends): merged steps that reach
+    /// across where those decisions change moved a charge-sustaining hybrid's start-stop
+    /// cycle, 5 % of its fuel on a sample track with steps of 10 s; [`steady_steps`](Self::steady_steps)
+    /// keeps them apart.
     pub fn splits_steady_demand_once(&self) -> bool {
         self.storages.is_empty()
+    }
+
+    /// For how many steps of `dt_s`, up to `most`, the last step's demand (its wheel power
+    /// `wheel_w`, traction and braking, must be the last step's) may be split once for a step
+    /// of their whole length: none of the split's decisions changes within it.
+    ///
+    /// Without a storage, all of them (see [`splits_steady_demand_once`](Self::splits_steady_demand_once)).
+    /// With one, the state of charge moves, and the decisions that turn on it are held
+    /// apart from its path: the buffer's SOC and the storages' usable energy go on at the
+    /// last step's rates, and the merged time stays within half the time to the first of
+    ///   - the strategy's SOC thresholds (an engine stopped above `soc_target − 0.02` while
+    ///     the charge-sustaining request is below 15 % of the sources' power, that request
+    ///     crossing 0 or what the storages cannot cover; the recharge below `soc_target` of
+    ///     the catenary- and storage-first strategies, which starts and stops their primary
+    ///     source; a fuel cell's `soc_off` and `soc_full_power`);
+    ///   - the usable energy crossing what a primary source may stop on;
+    ///   - each module's own rules ([`PowerModule::steady_for_s`]: engine timers, a fuel
+    ///     cell's ramp, a storage's window at its rated power).
+    ///
+    /// What then still differs from the steps it stands for is how the split's continuous
+    /// terms follow the state: the charge-sustaining recharge, the fuel cell's setpoint and
+    /// the storages' efficiency held at the merged step's start, a first-order difference of
+    /// the step over the controller's time constant (10 s against 600 s).
+    pub fn steady_steps(&mut self, ctx: &StepContext, most: usize, wheel_w: (f64, f64)) -> usize {
+        let dt_s = ctx.dt_s;
+        if self.storages.is_empty() || most < 2 {
+            return most;
+        }
+        let last = &self.last;
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0);
+        if last.dt_s <= 0.0 || !same(wheel_w.0, last.wheel_traction_w) || !same(wheel_w.1, last.wheel_brake_w) {
+            return 1;
+        }
+        let mut horizon =
+            self.modules.iter().map(|m| m.steady_for_s(dt_s, last.asked_w.1)).fold(f64::INFINITY, f64::min);
+        // The state now, and its rates over the last step.
+        let soc = self.buffer_soc().unwrap_or(0.0);
+        let usable: f64 = self.storages.iter().map(|&i| self.modules[i].usable_j()).sum();
+        let soc_rate = (soc - last.soc) / last.dt_s;
+        let usable_rate = (usable - last.usable_j) / last.dt_s;
+        // The time until a quantity at `x`, moving at `rate`, reaches `at` (∞ moving away);
+        // 0 where it crossed it in the last step (from `x − rate·dt`), as what turns on it
+        // changes in this one.
+        let until = |x: f64, rate: f64, at: f64| {
+            let t = (at - x) / rate;
+            let before = x - rate * last.dt_s;
+            if x == at || t.is_nan() || (before - at) * (x - at) <= 0.0 {
+                0.0
+            } else if t > 0.0 {
+                t
+            } else {
+                f64::INFINITY
+            }
+        };
+        let lim = &self.limits;
+        let primary_max: f64 = self.primaries.iter().map(|&i| lim[i].max_out_w).sum();
+        if !self.primaries.is_empty() && self.restart_delay_s > 0.0 {
+            horizon = horizon.min(until(usable, usable_rate, primary_max * self.restart_delay_s));
+        }
+        // What the split's primary request turns on, as `split` computes it at the last
+        // step's limits.
+        let (mut storage_out, mut storage_room) = (0.0, 0.0);
+        for &i in &self.storages {
+            storage_out += lim[i].max_out_w;
+            storage_room += lim[i].max_in_w;
+        }
+        let mut rem = last.demand_w;
+        for &i in &self.externals {
+            rem -= (rem + storage_room).clamp(-lim[i].max_in_w, lim[i].max_out_w);
+        }
+        let uncovered = (rem - storage_out).max(0.0);
+        let capacity = match self.buffer() {
+            Some(m) if soc > 1e-9 => m.stored_j() / soc,
+            _ => 0.0,
+        };
+        let mut soc_at = |threshold: f64| horizon = horizon.min(until(soc, soc_rate, threshold));
+        match self.strategy {
+            StrategyName::PrimaryOnly => {}
+            StrategyName::CatenaryFirst | StrategyName::StorageFirst => soc_at(self.soc_target),
+            StrategyName::ChargeSustaining => {
+                soc_at(self.soc_target - 0.02);
+                if capacity > 0.0 {
+                    // p = rem + (target − s)·capacity/τ at 15 % of the sources, at 0, at
+                    // what the storages cannot cover.
+                    let s_of = |p: f64| self.soc_target + (rem - p) * self.soc_tau_s / capacity;
+                    soc_at(s_of(0.15 * primary_max));
+                    soc_at(s_of(0.0));
+                    soc_at(s_of(uncovered));
+                }
+            }
+            StrategyName::FcFollowSoc => {
+                for m in self.primaries.iter().map(|&i| &self.modules[i]) {
+                    if let Some(fc) = m.soc_thresholds() {
+                        soc_at(fc.0);
+                        soc_at(fc.1);
+                    }
+                }
+            }
+        }
+        // And the buffer moves by at most MERGED_SOC_STEP in a merged step.
+        horizon = horizon.min(2.0 * MERGED_SOC_STEP / soc_rate.abs());
+        let steps = (0.5 * horizon / dt_s + 1e-9).floor();
+        let mut n = if steps >= most as f64 {
+            most
+        } else if steps >= 1.0 {
+            steps as usize
+        } else {
+            1
+        };
+        // The storages' limits over the merged step (their energy to the window's ends spread
+        // over it) must not bind where those of its steps do not: each storage's share well
+        // inside them, what the storages cannot cover and the room they leave a wayside
+        // supply as in the last step. Halved until they hold.
+        while n >= 2 && !self.storage_limits_hold(&StepContext { dt_s: n as f64 * dt_s, ..*ctx }, rem) {
+            n /= 2;
+        }
+        // The split of the merged step reads the SOC at the middle of the steps it stands
+        // for (their mean, the SOC moving at its rate): the midpoint rule for the request's
+        // SOC-dependent terms, where the first step's SOC would be the rectangle rule.
+        let length = n as f64 * dt_s;
+        self.merged = (length, soc_rate * 0.5 * (length - dt_s));
+        n
+    }
+
+    /// Whether the storages' limits for the step `ctx` leave the last step's split as it was:
+    /// each storage's share within half its limits, the power they cannot cover (of `rem`,
+    /// the demand past the wayside supplies) and the room they offer a wayside supply the same.
+    fn storage_limits_hold(&self, ctx: &StepContext, rem: f64) -> bool {
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+        let (mut out, mut room, mut out_now, mut room_now) = (0.0, 0.0, 0.0, 0.0);
+        for &i in &self.storages {
+            let l = self.modules[i].limits(ctx);
+            let share = self.shares[i];
+            // Limits the same as the last step's clamp the share as each of its steps would;
+            // spread over the longer step, they must leave it room.
+            let now = &self.limits[i];
+            let kept = same(l.max_out_w, now.max_out_w) && same(l.max_in_w, now.max_in_w);
+            if !kept && (share > 0.9 * l.max_out_w || -share > 0.9 * l.max_in_w) {
+                return false;
+            }
+            out += l.max_out_w;
+            room += l.max_in_w;
+            out_now += now.max_out_w;
+            room_now += now.max_in_w;
+        }
+        let wayside = self.externals.iter().any(|&i| self.limits[i].max_out_w > 0.0 || self.limits[i].max_in_w > 0.0);
+        // What they cannot cover enters the request as a floor (added to it, for the
+        // catenary- and storage-first strategies).
+        let (uncovered, uncovered_now) = ((rem - out).max(0.0), (rem - out_now).max(0.0));
+        let floor = !matches!(self.strategy, StrategyName::CatenaryFirst | StrategyName::StorageFirst);
+        let covered = same(uncovered, uncovered_now)
+            || (floor && uncovered <= self.last.asked_w.0 && uncovered_now <= self.last.asked_w.0);
+        covered && (!wayside || same(room, room_now))
     }
 
     /// SOC of the buffer the strategies steer by: the first storage.
@@ -493,6 +678,10 @@ impl EnergyManager {
         }
         let aux_w = self.aux.demand_w(ctx);
         let demand = books.pu_bus_w + aux_w;
+        self.last.wheel_traction_w = wheel_traction_w;
+        self.last.wheel_brake_w = wheel_brake_w;
+        self.last.demand_w = demand;
+        self.last.dt_s = ctx.dt_s;
         self.split(demand, ctx);
 
         let mut rem = demand;
@@ -566,6 +755,12 @@ impl EnergyManager {
             }
             None => (None, 0.0),
         };
+        self.last.soc = soc.unwrap_or(0.0);
+        self.last.usable_j = usable;
+        // A merged step splits at the SOC of the middle of the steps it stands for.
+        let ahead = if self.merged.0 == ctx.dt_s { self.merged.1 } else { 0.0 };
+        self.merged = (0.0, 0.0);
+        let soc = soc.map(|s| s + ahead);
         let recharge = |target: f64| match soc {
             Some(s) if s < target => (target - s) * capacity / self.soc_tau_s,
             _ => 0.0,
@@ -588,6 +783,7 @@ impl EnergyManager {
                 None => rem.max(0.0),
             },
         };
+        self.last.asked_w = (request, request.max(uncovered));
         request = request.max(uncovered);
         for &i in &self.primaries {
             let take = self.modules[i].preview_w(request, &lim[i], ctx);

@@ -225,6 +225,11 @@ pub trait PowerModule: Send + Sync + std::fmt::Debug {
     fn soc_setpoint_w(&self, _buffer_soc: f64) -> Option<f64> {
         None
     }
+    /// The buffer SOCs at which the power a source wants for it changes course (a fuel cell:
+    /// full power at or below the first, off at or above the second).
+    fn soc_thresholds(&self) -> Option<(f64, f64)> {
+        None
+    }
     /// Energy a storage can still deliver before its lower limit (SOC floor, V_min, ω_min), J.
     fn usable_j(&self) -> f64 {
         0.0
@@ -236,6 +241,16 @@ pub trait PowerModule: Send + Sync + std::fmt::Debug {
     /// constant of its configuration (the manager reads it once, when it is built).
     fn restart_delay_s(&self) -> f64 {
         0.0
+    }
+    /// How long this module's own rules keep its limits and decisions as they are while its
+    /// share holds steady, in steps of `dt_s`, s, a primary source asked for `asked_w`: until
+    /// a timer holding back what it is asked runs out (an engine asked for nothing kept on
+    /// by its minimum on-time, asked for power kept off by its minimum off-time; 0 in the
+    /// step after it ran out, where what it held back happens); 0
+    /// while a fuel cell ramps. What the energy manager's merged steps must stay within
+    /// ([`EnergyManager::steady_steps`]; it checks the storages' limits itself).
+    fn steady_for_s(&self, _dt_s: f64, _asked_w: f64) -> f64 {
+        f64::INFINITY
     }
     /// Energy held (storages, tanks not counted), J.
     fn stored_j(&self) -> f64 {

@@ -224,8 +224,15 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     // sum of n equal terms against their product, so n·ε of a total over the run's n steps
     // (taken as 8 ε a step). Every section's running time, the energy books and the fuel
     // agree to that; every row of the merged time series is a row of the other's at the same
-    // time, place and speed, its fuel used so far the same. Where a storage is, the runs are
-    // the same bit for bit.
+    // time, place and speed, its fuel used so far the same.
+    //
+    // Where a storage is, its state of charge moves within a merged step, and the energy
+    // manager merges only where none of its decisions can change (`steady_steps`): the
+    // engine starts and stops and the fuel cell switches as often as in steps of `dt_s`,
+    // and what the split's continuous terms make of the longer step stays far inside what
+    // the model is validated to — a tenth of its 0.23 % against the independent reference —
+    // for the fuel and the energy from the storages (of all the energy the train takes in),
+    // and a section's running time within the timed strategies' tolerance (0.1 s).
     let short = short_subsections(400.0, 130.0);
     // The same under the wire (the EMUs run; a battery train charges from it).
     let wired: Vec<_> = short
@@ -235,6 +242,7 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     let tracks = [ulm_track(), track(vec![short.clone(), short]), track(vec![wired.clone(), wired])];
     let names = library_vehicles();
     let (mut merged_rows, mut rows, mut storage_runs, mut wire_runs) = (0usize, 0usize, 0usize, 0usize);
+    let (mut merged_storage_rows, mut storage_rows) = (0usize, 0usize);
     for name in &names {
         let v = vehicle(name);
         for (t, dt_s) in tracks.iter().flat_map(|t| [(t, 1.0), (t, 0.5), (t, 2.0)]) {
@@ -252,8 +260,32 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
             };
             check_invariants(t, &v, &merged);
             if merged.modules.iter().any(|(k, _)| k.is_storage()) {
-                assert_eq!(merged, single, "{name}: a storage's run merges nothing");
                 storage_runs += 1;
+                let (a, b) = (merged.series.as_ref().unwrap(), single.series.as_ref().unwrap());
+                merged_storage_rows += a.len();
+                storage_rows += b.len();
+                for column in ["diesel_on", "fuel_cell_power_kw"] {
+                    let switches = |ts: &ddm::sim::Timeseries| {
+                        let c = ts.modules.iter().find(|c| c.name == column)?;
+                        Some(c.values.windows(2).filter(|w| (w[0] > 0.0) != (w[1] > 0.0)).count())
+                    };
+                    assert_eq!(switches(a), switches(b), "{name}, {dt_s} s: {column} switches");
+                }
+                let within = |x: f64, y: f64, of: f64, what: &str| {
+                    assert!(
+                        (x - y).abs() <= 0.023e-2 * of,
+                        "{name}, {dt_s} s, {what}: {x} merged, {y} in steps of {dt_s} s (of {of})"
+                    );
+                };
+                let (bm, bs) = (&merged.books, &single.books);
+                within(bm.fuel_j, bs.fuel_j, bs.fuel_j, "fuel energy");
+                within(bm.storage_out_j, bs.storage_out_j, bs.inputs_j(), "energy from the storages");
+                within(bm.external_in_j, bs.external_in_j, bs.inputs_j(), "energy from the wire");
+                assert!(bm.relative_imbalance().abs() < 1e-12, "{name}: books {}", bm.relative_imbalance());
+                for (m, s) in merged.sections.iter().zip(&single.sections) {
+                    let d = m.running_time_s - s.running_time_s;
+                    assert!(d.abs() <= 0.1, "{name}, {dt_s} s, section {}: running time {d:+} s", m.index);
+                }
                 continue;
             }
             let (a, b) = (merged.series.as_ref().unwrap(), single.series.as_ref().unwrap());
@@ -315,6 +347,12 @@ fn a_merged_steady_cruise_is_the_steps_it_stands_for() {
     assert!(storage_runs > 0 && wire_runs > 0, "storage trains {storage_runs}, trains under the wire {wire_runs}");
     // Steady cruise is half the validation line's steps: merging must shorten the series.
     assert!(merged_rows * 10 < rows * 7, "{merged_rows} rows merged against {rows}");
+    // Trains with a storage merge less (near the strategies' thresholds, while a fuel cell
+    // ramps), but still much of their cruise.
+    assert!(
+        merged_storage_rows * 10 < storage_rows * 8,
+        "storage trains: {merged_storage_rows} rows merged against {storage_rows}"
+    );
 }
 
 /// Every vehicle of the library, by file stem, sorted.

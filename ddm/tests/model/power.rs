@@ -313,3 +313,67 @@ fn stationary_charging_refills_the_battery_during_a_dwell() {
     let charging = charged.modules.iter().find(|(k, _)| *k == ModuleKind::StationaryCharging).unwrap().1;
     assert!(charging.delivered_j > 0.0);
 }
+
+#[test]
+fn merged_steady_steps_switch_the_sources_when_single_steps_do() {
+    // A steady demand for 25 minutes, split in steps of 1 s, and again in steps as long as
+    // `EnergyManager::steady_steps` allows (up to 10 s): the engine or fuel cell must start and
+    // stop at the same moments, as no merged step may reach across a decision, and the fuel
+    // agree to a tenth of the model's 0.23 % against the independent reference. Low demands
+    // let a charge-sustaining engine cycle on its SOC thresholds and timers; high ones run
+    // the sources near their limits.
+    let (mut merged_steps, mut single_steps, mut switched) = (0, 0, 0);
+    for name in ["vt612-hybrid", "vt642-supercap", "mireo-plus-h", "flirt-akku"] {
+        let v = vehicle(name);
+        // Traction and braking at the wheel, kW (a brake recuperates all it can).
+        for (traction_kw, brake_kw) in
+            [(0.0, 0.0), (40.0, 0.0), (120.0, 0.0), (300.0, 0.0), (600.0, 0.0), (0.0, 120.0), (0.0, 160.0)]
+        {
+            let (wheel, brake): (f64, f64) = (traction_kw * 1e3, brake_kw * 1e3);
+            let ctx = |dt: f64| StepContext { dt_s: dt, v_mps: 20.0, ..Default::default() };
+            let switches = |em: &mut EnergyManager, times: &[f64]| {
+                let columns = em.take_history();
+                let on = columns.iter().find(|c| c.name == "diesel_on" || c.name == "fuel_cell_power_kw");
+                on.map(|c| {
+                    c.values
+                        .windows(2)
+                        .zip(&times[1..])
+                        .filter(|(w, _)| (w[0] > 0.0) != (w[1] > 0.0))
+                        .map(|(_, &t)| t)
+                        .collect::<Vec<f64>>()
+                })
+            };
+            let run = |merge: bool| {
+                let mut em = v.architecture.build().unwrap();
+                em.record_all();
+                let (mut t, mut times, mut fuel, mut last_limit) = (0.0f64, vec![0.0], 0.0, f64::INFINITY);
+                while t < 1500.0 {
+                    let most = (1500.0 - t).min(10.0) as usize;
+                    let n = if merge { em.steady_steps(&ctx(1.0), most, (wheel.min(last_limit), brake)) } else { 1 };
+                    let c = ctx(n as f64);
+                    let limit = em.traction_limit_w(&c);
+                    last_limit = limit;
+                    let books = em.step(wheel.min(limit), brake, f64::INFINITY, &c, true);
+                    fuel += books.fuel_w * c.dt_s;
+                    t += c.dt_s;
+                    times.push(t);
+                }
+                let on = switches(&mut em, &times);
+                (on, fuel, times.len() - 1)
+            };
+            let (single, merged) = (run(false), run(true));
+            assert_eq!(merged.0, single.0, "{name} at {traction_kw} / {brake_kw} kW: when the source switches");
+            assert!(
+                (merged.1 - single.1).abs() <= 0.023e-2 * single.1,
+                "{name} at {traction_kw} / {brake_kw} kW: fuel {} J merged, {} J in steps of 1 s",
+                merged.1,
+                single.1
+            );
+            merged_steps += merged.2;
+            single_steps += single.2;
+            switched += single.0.map_or(0, |s| s.len());
+        }
+    }
+    assert!(merged_steps * 3 < single_steps, "{merged_steps} merged steps against {single_steps}");
+    assert!(switched >= 10, "the sources switched {switched} times");
+}
