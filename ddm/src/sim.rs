@@ -28,7 +28,8 @@ pub struct SimOptions {
     /// stand for, so the length only sets how far apart a cruise's rows are in the time series
     /// — 300 m at 108 km/h — and how many steps are left (VT612, Ulm–Oberstdorf, 60 s take
     /// 4.6 % fewer instructions than 10 s); with a storage, minimum-time fuel on 11 lines moves
-    /// by at most 1.2·10⁻⁴ of itself, half that at 5 s].
+    /// by at most 1.2·10⁻⁴ of itself (2.2·10⁻⁴ with 5 s: at that level it is not the step's
+    /// length that sets it)].
     pub cruise_dt_s: f64,
     /// Grid of the speed envelope, m.
     pub grid_m: f64,
