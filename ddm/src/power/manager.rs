@@ -506,13 +506,17 @@ impl EnergyManager {
     ///     the catenary- and storage-first strategies, which starts and stops their primary
     ///     source; a fuel cell's `soc_off` and `soc_full_power`);
     ///   - the usable energy crossing what a primary source may stop on;
-    ///   - each module's own rules ([`PowerModule::steady_for_s`]: engine timers, a fuel
-    ///     cell's ramp, a storage's window at its rated power).
+    ///   - each module's own rules ([`PowerModule::steady_for_s`]: an engine's timer holding
+    ///     back what it is asked, a fuel cell ramping or starting);
+    ///   - the SOC moving by [`MERGED_SOC_STEP`].
     ///
-    /// What then still differs from the steps it stands for is how the split's continuous
-    /// terms follow the state: the charge-sustaining recharge, the fuel cell's setpoint and
-    /// the storages' efficiency held at the merged step's start, a first-order difference of
-    /// the step over the controller's time constant (10 s against 600 s).
+    /// The storages' limits over the merged step (their energy to the window's ends spread
+    /// over it) must bind nothing their steps' do not (`storage_limits_hold`; the steps are
+    /// halved until they do). The merged step then splits at the SOC of the middle of the
+    /// steps it stands for, so that the split's continuous terms (the charge-sustaining
+    /// recharge, the fuel cell's setpoint) take their mean; what still differs is what a
+    /// module works out from its state at the step's start (a supercapacitor's current from
+    /// its voltage, a battery's efficiency), within `MERGED_SOC_STEP` of the window.
     pub fn steady_steps(&mut self, ctx: &StepContext, most: usize, wheel_w: (f64, f64)) -> usize {
         let dt_s = ctx.dt_s;
         if self.storages.is_empty() || most < 2 {
@@ -615,8 +619,10 @@ impl EnergyManager {
     }
 
     /// Whether the storages' limits for the step `ctx` leave the last step's split as it was:
-    /// each storage's share within half its limits, the power they cannot cover (of `rem`,
-    /// the demand past the wayside supplies) and the room they offer a wayside supply the same.
+    /// each storage's limits the last step's (which then clamp its share as each of the
+    /// steps would), or its share within 0.9 of them; the power they cannot cover (of `rem`,
+    /// the demand past the wayside supplies) the same, or below what the primary sources are
+    /// asked for anyway; the room they offer a wayside supply the same.
     fn storage_limits_hold(&self, ctx: &StepContext, rem: f64) -> bool {
         let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
         let (mut out, mut room, mut out_now, mut room_now) = (0.0, 0.0, 0.0, 0.0);
