@@ -34,7 +34,7 @@ pub use diesel::Diesel;
 pub use external::ExternalSupply;
 pub use flywheel::Flywheel;
 pub use fuel_cell::FuelCell;
-pub use manager::{Architecture, ArchitectureError, Books, EnergyManager, StepBooks};
+pub use manager::{Architecture, ArchitectureError, Books, EnergyManager, MERGED_SOC_STEP, StepBooks};
 pub use supercap::Supercapacitor;
 
 use crate::track::SupplyType;
