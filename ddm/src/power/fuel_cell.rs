@@ -78,6 +78,12 @@ impl FuelCell {
         self.min_power_w + x * (self.max_power_w - self.min_power_w)
     }
 
+    /// What the system delivers when asked `request_w` with this step's ramp window: off
+    /// below half its minimum power, else within the window.
+    fn held(&self, request_w: f64, (low, high): (f64, f64)) -> f64 {
+        if request_w < 0.5 * self.min_power_w.max(1.0) { 0.0 } else { request_w.clamp(low, high) }
+    }
+
     pub fn h2_j_per_kg(&self) -> f64 {
         self.h2_j_per_kg
     }
@@ -96,12 +102,7 @@ impl PowerModule for FuelCell {
     /// A request below half the minimum power switches the system off; otherwise it is held
     /// within the ramp window.
     fn preview_w(&self, request_w: f64, _limits: &Limits, ctx: &StepContext) -> f64 {
-        if request_w < 0.5 * self.min_power_w.max(1.0) {
-            0.0
-        } else {
-            let (low, high) = self.ramp_window(ctx.dt_s);
-            request_w.clamp(low, high)
-        }
+        self.held(request_w, self.ramp_window(ctx.dt_s))
     }
 
     fn steady_for_s(&self, _dt_s: f64, _asked_w: f64) -> f64 {
@@ -117,8 +118,8 @@ impl PowerModule for FuelCell {
     }
 
     fn apply(&mut self, bus_w: f64, ctx: &StepContext) -> Flow {
-        let p = self.preview_w(bus_w, &self.limits(ctx), ctx);
         let (low, high) = self.ramp_window(ctx.dt_s);
+        let p = self.held(bus_w, (low, high));
         // Held by the ramp (a start too: it goes no further than the ramp allows).
         self.state.ramping =
             p > 0.0 && ((p == high && high < self.max_power_w) || (p == low && low > self.min_power_w));

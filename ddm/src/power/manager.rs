@@ -251,6 +251,11 @@ impl Architecture {
 /// (2.6·10⁻⁵ at 1 %, 4·10⁻⁴ without a limit), and its Ulm run takes 16 % less time than at 1 %].
 pub const MERGED_SOC_STEP: f64 = 0.03;
 
+/// Two powers (W) the same but for rounding: within 1e-9 of the larger, or of 1 W.
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
+}
+
 /// The lowest efficiency a power module's part may state [E: no traction part is built below
 /// a few per cent; the lowest in the library is a diesel at 7 % load, 36 %]. Below, a typo
 /// (1e-3 for 0.92, 1e-300) would turn a litre of fuel into 10³⁰⁰.
@@ -442,9 +447,11 @@ pub struct EnergyManager {
 struct LastSplit {
     wheel_traction_w: f64,
     wheel_brake_w: f64,
-    /// The bus demand (propulsion unit and auxiliaries), W.
-    demand_w: f64,
     dt_s: f64,
+    /// The bus demand left after the wayside supplies, and what the storages could not
+    /// cover of it, W.
+    rem_w: f64,
+    uncovered_w: f64,
     /// The buffer's SOC (0 without one) and the storages' usable energy, J.
     soc: f64,
     usable_j: f64,
@@ -519,11 +526,10 @@ impl EnergyManager {
     /// its voltage, a battery's efficiency), within `MERGED_SOC_STEP` of the window.
     pub fn steady_steps(&mut self, ctx: &StepContext, most: usize, wheel_w: (f64, f64)) -> usize {
         let dt_s = ctx.dt_s;
-        if self.storages.is_empty() || most < 2 {
+        if self.splits_steady_demand_once() || most < 2 {
             return most;
         }
         let last = &self.last;
-        let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0);
         if last.dt_s <= 0.0 || !same(wheel_w.0, last.wheel_traction_w) || !same(wheel_w.1, last.wheel_brake_w) {
             return 1;
         }
@@ -553,18 +559,8 @@ impl EnergyManager {
         if !self.primaries.is_empty() && self.restart_delay_s > 0.0 {
             horizon = horizon.min(until(usable, usable_rate, primary_max * self.restart_delay_s));
         }
-        // What the split's primary request turns on, as `split` computes it at the last
-        // step's limits.
-        let (mut storage_out, mut storage_room) = (0.0, 0.0);
-        for &i in &self.storages {
-            storage_out += lim[i].max_out_w;
-            storage_room += lim[i].max_in_w;
-        }
-        let mut rem = last.demand_w;
-        for &i in &self.externals {
-            rem -= (rem + storage_room).clamp(-lim[i].max_in_w, lim[i].max_out_w);
-        }
-        let uncovered = (rem - storage_out).max(0.0);
+        // What the split's primary request turned on in the last step.
+        let (rem, uncovered) = (last.rem_w, last.uncovered_w);
         let capacity = match self.buffer() {
             Some(m) if soc > 1e-9 => m.stored_j() / soc,
             _ => 0.0,
@@ -624,7 +620,6 @@ impl EnergyManager {
     /// the demand past the wayside supplies) the same, or below what the primary sources are
     /// asked for anyway; the room they offer a wayside supply the same.
     fn storage_limits_hold(&self, ctx: &StepContext, rem: f64) -> bool {
-        let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
         let (mut out, mut room, mut out_now, mut room_now) = (0.0, 0.0, 0.0, 0.0);
         for &i in &self.storages {
             let l = self.modules[i].limits(ctx);
@@ -686,7 +681,6 @@ impl EnergyManager {
         let demand = books.pu_bus_w + aux_w;
         self.last.wheel_traction_w = wheel_traction_w;
         self.last.wheel_brake_w = wheel_brake_w;
-        self.last.demand_w = demand;
         self.last.dt_s = ctx.dt_s;
         self.split(demand, ctx);
 
@@ -772,6 +766,7 @@ impl EnergyManager {
             _ => 0.0,
         };
         let uncovered = (rem - storage_out).max(0.0);
+        (self.last.rem_w, self.last.uncovered_w) = (rem, uncovered);
         // A primary source may stop only if the storage could carry the train at the sources'
         // full power for as long as they must then stay off.
         let primary_max: f64 = self.primaries.iter().map(|&i| lim[i].max_out_w).sum();
