@@ -251,6 +251,12 @@ impl Architecture {
 /// (2.6·10⁻⁵ at 1 %, 4·10⁻⁴ without a limit), and its Ulm run takes 16 % less time than at 1 %].
 pub const MERGED_SOC_STEP: f64 = 0.03;
 
+/// Charge sustaining stops the engine while its request is below this share of the primary
+/// sources' power [E] and the SOC above `soc_target` less [`STOP_SOC_BELOW_TARGET`] [E]: the
+/// split's rule, and the thresholds `steady_steps` keeps merged steps apart from.
+const STOP_REQUEST_SHARE: f64 = 0.15;
+const STOP_SOC_BELOW_TARGET: f64 = 0.02;
+
 /// Two powers (W) the same but for rounding: within 1e-9 of the larger, or of 1 W.
 fn same(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0)
@@ -570,12 +576,12 @@ impl EnergyManager {
             StrategyName::PrimaryOnly => {}
             StrategyName::CatenaryFirst | StrategyName::StorageFirst => soc_at(self.soc_target),
             StrategyName::ChargeSustaining => {
-                soc_at(self.soc_target - 0.02);
+                soc_at(self.soc_target - STOP_SOC_BELOW_TARGET);
                 if capacity > 0.0 {
                     // p = rem + (target − s)·capacity/τ at 15 % of the sources, at 0, at
                     // what the storages cannot cover.
                     let s_of = |p: f64| self.soc_target + (rem - p) * self.soc_tau_s / capacity;
-                    soc_at(s_of(0.15 * primary_max));
+                    soc_at(s_of(STOP_REQUEST_SHARE * primary_max));
                     soc_at(s_of(0.0));
                     soc_at(s_of(uncovered));
                 }
@@ -777,7 +783,9 @@ impl EnergyManager {
             StrategyName::ChargeSustaining => {
                 let s = soc.unwrap_or(self.soc_target);
                 let p = rem + (self.soc_target - s) * capacity / self.soc_tau_s;
-                if may_stop && p < 0.15 * primary_max && s > self.soc_target - 0.02 { 0.0 } else { p.max(0.0) }
+                let stop =
+                    may_stop && p < STOP_REQUEST_SHARE * primary_max && s > self.soc_target - STOP_SOC_BELOW_TARGET;
+                if stop { 0.0 } else { p.max(0.0) }
             }
             StrategyName::FcFollowSoc => match soc {
                 Some(s) => self.fc_setpoint(s),
