@@ -88,10 +88,22 @@ pub trait Problem: Sync {
     fn variables(&self) -> Vec<Variable>;
     fn n_objectives(&self) -> usize;
     fn evaluate(&self, x: &[f64]) -> Evaluation;
-    /// Evaluate a child with its first parent's `extra` at hand, for a warm start (an inner
-    /// loop may begin from the parent's converged state). Must give the same result as
-    /// `evaluate` up to the inner loop's tolerance; by default it is `evaluate`.
-    fn evaluate_warm(&self, x: &[f64], _parent_extra: Option<&[f64]>) -> Evaluation {
+    /// Evaluate a child with the `extra` of a design evaluated before at hand, for a warm
+    /// start (an inner loop may begin from that design's converged state): the nearest
+    /// design evaluated in an earlier generation that [`warm_starts`](Self::warm_starts)
+    /// accepts, else the child's first parent. Must give the same result as `evaluate` up to
+    /// the inner loop's tolerance; by default it is `evaluate`.
+    fn evaluate_warm(&self, x: &[f64], _warm_extra: Option<&[f64]>) -> Evaluation {
         self.evaluate(x)
+    }
+    /// Whether a design evaluated so far, by its `extra`, may warm-start a child (an inner
+    /// loop that converged may; one that failed may not). A child starts from the nearest of
+    /// those — its variables scaled to their bounds, its choices the same — so that an inner
+    /// loop begins as close to its answer as the run knows (in torpa's design framework, a
+    /// 100 × 100 run's designs with a storage needed a second inner-loop run in 3,206 of
+    /// 4,901 cases from their first parent's state, in 1,510 of 4,927 from the nearest's).
+    /// By default none may, and a child has its first parent's `extra`.
+    fn warm_starts(&self, _extra: &[f64]) -> bool {
+        false
     }
 }

@@ -11,7 +11,10 @@
 //! evaluation is taken from the run's archive of every design evaluated so far. Evaluation
 //! runs in parallel (rayon); all random numbers are drawn in one thread from one seeded
 //! generator, and the archive is filled between generations in the children's order, so the
-//! same seed gives bit-identical results.
+//! same seed gives bit-identical results. A child is evaluated with the `extra` of the
+//! nearest design evaluated in an earlier generation that the problem accepts as a warm start
+//! (`Problem::warm_starts`; kept in evaluation order, the first of equals taken), else with
+//! its first parent's.
 
 use std::collections::HashMap;
 
@@ -149,8 +152,11 @@ impl Nsga2 {
         }
         let xs: Vec<(Vec<f64>, Option<usize>)> = xs.into_iter().map(|x| (x, None)).collect();
         let mut archive = Archive::default();
-        let mut pop = Population { individuals: evaluate(problem, xs, &[]), evaluations: n, ..Default::default() };
+        let mut warm = WarmStarts::default();
+        let mut pop =
+            Population { individuals: evaluate(problem, &vars, xs, &[], &warm), evaluations: n, ..Default::default() };
         archive.add(&pop.individuals);
+        warm.add(problem, &pop.individuals);
         assign_ranks(&mut pop.individuals);
         let initial = pop.individuals.clone();
         observe(0, &initial, &pop);
@@ -181,8 +187,9 @@ impl Nsga2 {
             let known: Vec<Option<Evaluation>> = children.iter().map(|(x, _)| archive.get(x)).collect();
             let fresh: Vec<(Vec<f64>, Option<usize>)> =
                 children.iter().zip(&known).filter(|(_, k)| k.is_none()).map(|(c, _)| c.clone()).collect();
-            let evaluated = evaluate(problem, fresh, &pop.individuals);
+            let evaluated = evaluate(problem, &vars, fresh, &pop.individuals, &warm);
             archive.add(&evaluated);
+            warm.add(problem, &evaluated);
             let mut fresh = evaluated.iter();
             let offspring: Vec<Individual> = children
                 .into_iter()
@@ -288,13 +295,59 @@ fn random_design(vars: &[Variable], rng: &mut Rng) -> Vec<f64> {
         .collect()
 }
 
-fn evaluate<P: Problem>(problem: &P, xs: Vec<(Vec<f64>, Option<usize>)>, parents: &[Individual]) -> Vec<Individual> {
+/// Evaluate designs `(x, first parent)` in parallel, each warm-started from the nearest of
+/// `warm`, else from its first parent.
+fn evaluate<P: Problem>(
+    problem: &P,
+    vars: &[Variable],
+    xs: Vec<(Vec<f64>, Option<usize>)>,
+    parents: &[Individual],
+    warm: &WarmStarts,
+) -> Vec<Individual> {
     xs.into_par_iter()
         .map(|(x, parent)| {
-            let eval = problem.evaluate_warm(&x, parent.map(|p| parents[p].eval.extra.as_slice()));
+            let from = match warm.nearest(vars, &x) {
+                Some(extra) => Some(extra),
+                None => parent.map(|p| parents[p].eval.extra.as_slice()),
+            };
+            let eval = problem.evaluate_warm(&x, from);
             individual(x, eval)
         })
         .collect()
+}
+
+/// The designs evaluated so far that may warm-start a child (`Problem::warm_starts`), in
+/// evaluation order: their variables and `extra`.
+#[derive(Default)]
+struct WarmStarts(Vec<(Vec<f64>, Vec<f64>)>);
+
+impl WarmStarts {
+    fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
+        let accepted = evaluated.iter().filter(|i| problem.warm_starts(&i.eval.extra));
+        self.0.extend(accepted.map(|i| (i.x.clone(), i.eval.extra.clone())));
+    }
+
+    /// The `extra` of the design nearest to `x`: the least sum of squared differences of the
+    /// variables, each scaled to its bounds, among those whose choices are `x`'s; the first
+    /// of equals.
+    fn nearest(&self, vars: &[Variable], x: &[f64]) -> Option<&[f64]> {
+        let mut best: Option<(f64, &[f64])> = None;
+        'designs: for (y, extra) in &self.0 {
+            let mut d = 0.0;
+            for ((v, a), b) in vars.iter().zip(x).zip(y) {
+                match v.bounds() {
+                    Some((low, high)) if high > low => d += ((a - b) / (high - low)).powi(2),
+                    Some(_) => {}
+                    None if a != b => continue 'designs,
+                    None => {}
+                }
+            }
+            if best.is_none_or(|(least, _)| d < least) {
+                best = Some((d, extra));
+            }
+        }
+        best.map(|(_, extra)| extra)
+    }
 }
 
 fn individual(x: Vec<f64>, eval: Evaluation) -> Individual {

@@ -245,3 +245,70 @@ fn a_stepped_value_snaps_to_the_nearest_grid_point_within_the_bounds() {
     assert_eq!(w.snap(404.0), 400.0, "405 is not on the grid: 400 is its last point");
     assert_eq!(Variable::Real { low: 0.0, high: 1.0 }.snap(0.123), 0.123);
 }
+
+/// A problem whose `extra` is its design, accepted as a warm start where x₀ < 0.7, and which
+/// records the `extra` each evaluation was started from.
+struct WarmRecorder {
+    started: std::sync::Mutex<Vec<(Vec<f64>, Option<Vec<f64>>)>>,
+}
+
+impl Problem for WarmRecorder {
+    fn variables(&self) -> Vec<Variable> {
+        // Bounds of different scales, so that an unscaled distance would choose otherwise.
+        vec![Variable::Real { low: 0.0, high: 1.0 }, Variable::Real { low: 0.0, high: 100.0 }, Variable::Choice { n: 2 }]
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn evaluate(&self, x: &[f64]) -> Evaluation {
+        let f2 = (1.0 + x[1] / 100.0 + x[2]) * (1.0 - x[0].sqrt());
+        Evaluation { objectives: vec![x[0], f2], constraints: vec![], extra: x.to_vec() }
+    }
+    fn evaluate_warm(&self, x: &[f64], warm: Option<&[f64]>) -> Evaluation {
+        self.started.lock().unwrap().push((x.to_vec(), warm.map(<[f64]>::to_vec)));
+        self.evaluate(x)
+    }
+    fn warm_starts(&self, extra: &[f64]) -> bool {
+        extra[0] < 0.7
+    }
+}
+
+#[test]
+fn a_child_starts_from_the_nearest_accepted_design_of_an_earlier_generation() {
+    let problem = WarmRecorder { started: Default::default() };
+    let nsga = Nsga2 { population: 24, generations: 12, seed: 5, ..Default::default() };
+    let mut generations: Vec<Vec<Vec<f64>>> = Vec::new();
+    nsga.run_observed(&problem, |_, evaluated, _| generations.push(evaluated.iter().map(|i| i.x.clone()).collect()));
+    let started = problem.started.into_inner().unwrap();
+    let scaled = |a: &[f64], b: &[f64]| ((a[0] - b[0]) / 1.0).powi(2) + ((a[1] - b[1]) / 100.0).powi(2);
+    let unscaled = |a: &[f64], b: &[f64]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+    let nearest = |x: &[f64], pool: &[Vec<f64>], d: &dyn Fn(&[f64], &[f64]) -> f64| {
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for y in pool.iter().filter(|y| y[0] < 0.7 && y[2] == x[2]) {
+            if best.as_ref().is_none_or(|(least, _)| d(x, y) < *least) {
+                best = Some((d(x, y), y.clone()));
+            }
+        }
+        best.map(|(_, y)| y)
+    };
+    let (mut checked, mut scaling_mattered) = (0, 0);
+    let mut before: Vec<Vec<f64>> = Vec::new();
+    for (g, designs) in generations.iter().enumerate() {
+        for x in designs {
+            let warm = &started.iter().find(|(y, _)| y == x).expect("every evaluation recorded").1;
+            match nearest(x, &before, &scaled) {
+                Some(y) => {
+                    assert_eq!(warm.as_ref(), Some(&y), "generation {g}: design {x:?}");
+                    checked += 1;
+                    scaling_mattered += usize::from(nearest(x, &before, &unscaled) != Some(y));
+                }
+                // No accepted design yet with its choice: the first parent's (none at first).
+                None if g == 0 => assert_eq!(*warm, None),
+                None => assert!(warm.is_some(), "generation {g}: a child without its parent's extra"),
+            }
+        }
+        before.extend(designs.iter().cloned());
+    }
+    assert!(checked > 100, "only {checked} children checked");
+    assert!(scaling_mattered > 0, "no child where scaling the variables chose another design");
+}

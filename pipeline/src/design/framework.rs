@@ -1011,10 +1011,10 @@ impl optim::Problem for TrackProblem<'_> {
     fn evaluate(&self, x: &[f64]) -> optim::Evaluation {
         self.evaluate_warm(x, None)
     }
-    fn evaluate_warm(&self, x: &[f64], parent: Option<&[f64]>) -> optim::Evaluation {
+    fn evaluate_warm(&self, x: &[f64], from: Option<&[f64]>) -> optim::Evaluation {
         let d = self.decode(x);
-        // Warm start from the parent's converged state.
-        let warm = parent.and_then(Extra::from_slice).filter(|p| p.converged > 0.0);
+        // Warm start from a converged state: the nearest converged design's, else the parent's.
+        let warm = from.and_then(Extra::from_slice).filter(|p| p.converged > 0.0);
         let r = self.space.evaluate(&d, warm.as_ref());
         let objectives = match &r.metrics {
             Some(m) => self.objectives.iter().map(|o| m.objective(o)).collect(),
@@ -1022,6 +1022,11 @@ impl optim::Problem for TrackProblem<'_> {
             None => vec![1e12; self.objectives.len()],
         };
         optim::Evaluation { objectives, constraints: r.constraints.to_vec(), extra: r.extra.to_vec() }
+    }
+    /// A design whose inner loop converged: its fuel and storage state are where a child of
+    /// similar sizes settles.
+    fn warm_starts(&self, extra: &[f64]) -> bool {
+        Extra::from_slice(extra).is_some_and(|e| e.converged > 0.0)
     }
 }
 
