@@ -246,10 +246,13 @@ fn a_stepped_value_snaps_to_the_nearest_grid_point_within_the_bounds() {
     assert_eq!(Variable::Real { low: 0.0, high: 1.0 }.snap(0.123), 0.123);
 }
 
+/// Each evaluated design and the `extra` it was started from.
+type Started = Vec<(Vec<f64>, Option<Vec<f64>>)>;
+
 /// A problem whose `extra` is its design, accepted as a warm start where x₀ < 0.7, and which
 /// records the `extra` each evaluation was started from.
 struct WarmRecorder {
-    started: std::sync::Mutex<Vec<(Vec<f64>, Option<Vec<f64>>)>>,
+    started: std::sync::Mutex<Started>,
 }
 
 impl Problem for WarmRecorder {
