@@ -106,4 +106,13 @@ pub trait Problem: Sync {
     fn warm_starts(&self, _extra: &[f64]) -> bool {
         false
     }
+    /// The places of `extra` that vary smoothly with the variables (an inner loop's converged
+    /// state): a child's warm start takes them from a least-squares plane through its
+    /// `3(d + 1)` nearest accepted designs (d: the variables that vary; each weighted by the
+    /// inverse of its squared distance), evaluated at the child, no further out than their
+    /// spread beyond them — the rest of `extra` is the
+    /// nearest's. By default none: the nearest's `extra` as it is.
+    fn warm_fitted(&self) -> Vec<usize> {
+        Vec::new()
+    }
 }

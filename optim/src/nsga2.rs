@@ -14,7 +14,8 @@
 //! same seed gives bit-identical results. A child is evaluated with the `extra` of the
 //! nearest design evaluated in an earlier generation that the problem accepts as a warm start
 //! (`Problem::warm_starts`; kept in evaluation order, the first of equals taken), else with
-//! its first parent's.
+//! its first parent's; the places the problem names smooth (`Problem::warm_fitted`) from a
+//! weighted least-squares plane through its nearest.
 
 use std::collections::HashMap;
 
@@ -152,7 +153,7 @@ impl Nsga2 {
         }
         let xs: Vec<(Vec<f64>, Option<usize>)> = xs.into_iter().map(|x| (x, None)).collect();
         let mut archive = Archive::default();
-        let mut warm = WarmStarts::default();
+        let mut warm = WarmStarts::new(problem);
         let mut pop =
             Population { individuals: evaluate(problem, &vars, xs, &[], &warm), evaluations: n, ..Default::default() };
         archive.add(&pop.individuals);
@@ -306,8 +307,9 @@ fn evaluate<P: Problem>(
 ) -> Vec<Individual> {
     xs.into_par_iter()
         .map(|(x, parent)| {
-            let from = match warm.nearest(vars, &x) {
-                Some(extra) => Some(extra),
+            let fitted = warm.start_for(vars, &x);
+            let from = match &fitted {
+                Some(extra) => Some(extra.as_slice()),
                 None => parent.map(|p| parents[p].eval.extra.as_slice()),
             };
             let eval = problem.evaluate_warm(&x, from);
@@ -317,37 +319,142 @@ fn evaluate<P: Problem>(
 }
 
 /// The designs evaluated so far that may warm-start a child (`Problem::warm_starts`), in
-/// evaluation order: their variables and `extra`.
+/// evaluation order: their variables and `extra`; and the places of `extra` a child's warm
+/// start takes from a linear fit to its nearest (`Problem::warm_fitted`).
 #[derive(Default)]
-struct WarmStarts(Vec<(Vec<f64>, Vec<f64>)>);
+struct WarmStarts {
+    designs: Vec<(Vec<f64>, Vec<f64>)>,
+    fitted: Vec<usize>,
+}
 
 impl WarmStarts {
-    fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
-        let accepted = evaluated.iter().filter(|i| problem.warm_starts(&i.eval.extra));
-        self.0.extend(accepted.map(|i| (i.x.clone(), i.eval.extra.clone())));
+    fn new<P: Problem>(problem: &P) -> WarmStarts {
+        WarmStarts { designs: Vec::new(), fitted: problem.warm_fitted() }
     }
 
-    /// The `extra` of the design nearest to `x`: the least sum of squared differences of the
-    /// variables, each scaled to its bounds, among those whose choices are `x`'s; the first
-    /// of equals.
-    fn nearest(&self, vars: &[Variable], x: &[f64]) -> Option<&[f64]> {
-        let mut best: Option<(f64, &[f64])> = None;
-        'designs: for (y, extra) in &self.0 {
+    fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
+        let accepted = evaluated.iter().filter(|i| problem.warm_starts(&i.eval.extra));
+        self.designs.extend(accepted.map(|i| (i.x.clone(), i.eval.extra.clone())));
+    }
+
+    /// The `extra` a child `x` starts from: the nearest design's (the least sum of squared
+    /// differences of the variables, each scaled to its bounds, among those whose choices are
+    /// `x`'s; the first of equals), its fitted places from a weighted linear fit to the
+    /// nearest `3(d + 1)` (d: the variables that vary) where that many are known and those
+    /// places finite in all of them. `None` where no design has `x`'s choices.
+    fn start_for(&self, vars: &[Variable], x: &[f64]) -> Option<Vec<f64>> {
+        let scale: Vec<Option<f64>> = vars
+            .iter()
+            .map(|v| match v.bounds() {
+                Some((low, high)) if high > low => Some(high - low),
+                _ => None,
+            })
+            .collect();
+        let varying = scale.iter().filter(|s| s.is_some()).count();
+        let k = if self.fitted.is_empty() { 1 } else { 3 * (varying + 1) };
+        // The k nearest, by (distance, evaluation order), kept sorted.
+        let mut near: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+        'designs: for (index, (y, _)) in self.designs.iter().enumerate() {
             let mut d = 0.0;
-            for ((v, a), b) in vars.iter().zip(x).zip(y) {
-                match v.bounds() {
-                    Some((low, high)) if high > low => d += ((a - b) / (high - low)).powi(2),
-                    Some(_) => {}
-                    None if a != b => continue 'designs,
-                    None => {}
+            for ((v, (a, b)), s) in vars.iter().zip(x.iter().zip(y)).zip(&scale) {
+                match (v.bounds(), s) {
+                    (_, Some(s)) => d += ((a - b) / s).powi(2),
+                    (None, _) if a != b => continue 'designs,
+                    _ => {}
                 }
             }
-            if best.is_none_or(|(least, _)| d < least) {
-                best = Some((d, extra));
+            if near.len() == k && d >= near[k - 1].0 {
+                continue;
+            }
+            let at = near.partition_point(|&(e, _)| e <= d);
+            near.insert(at, (d, index));
+            near.truncate(k);
+        }
+        let &(_, first) = near.first()?;
+        let mut extra = self.designs[first].1.clone();
+        if near.len() < k || self.fitted.is_empty() {
+            return Some(extra);
+        }
+        // Offsets of the neighbours from x in the varying variables, scaled.
+        let rows: Vec<Vec<f64>> = near
+            .iter()
+            .map(|&(_, i)| {
+                let y = &self.designs[i].0;
+                x.iter().zip(y).zip(&scale).filter_map(|((a, b), s)| s.map(|s| (b - a) / s)).collect()
+            })
+            .collect();
+        // Each weighted by the inverse of its squared distance (the nearest count most).
+        let weights: Vec<f64> = near.iter().map(|&(d, _)| 1.0 / (d + 1e-12)).collect();
+        let Some(weights) = local_linear_weights(&rows, &weights) else { return Some(extra) };
+        for &j in &self.fitted {
+            let values: Vec<f64> =
+                near.iter().map(|&(_, i)| self.designs[i].1.get(j).copied().unwrap_or(f64::NAN)).collect();
+            if values.iter().any(|v| !v.is_finite()) {
+                continue;
+            }
+            let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+            let fit: f64 = weights.iter().zip(&values).map(|(w, v)| w * v).sum();
+            // No further out than the neighbours' own spread beyond them.
+            extra[j] = fit.clamp(lo - (hi - lo), hi + (hi - lo));
+        }
+        Some(extra)
+    }
+}
+
+/// The weights `w` (Σ w = 1) that give a weighted least-squares plane's value at the origin
+/// from values at the points `rows` (offsets from it), each point weighted by `om`:
+/// `f(0) ≈ Σ wᵢ fᵢ` for f fitted as a + b·z. A small
+/// ridge on the slopes keeps a direction the points do not span at a slope of zero (the
+/// nearest values' mean along it). `None` where the system cannot be solved.
+fn local_linear_weights(rows: &[Vec<f64>], om: &[f64]) -> Option<Vec<f64>> {
+    debug_assert_eq!(rows.len(), om.len());
+    let d = rows.first()?.len();
+    let n = d + 1;
+    // Normal matrix AᵀΩA + λ·diag(0, 1, …, 1), A's rows (1, z), Ω = diag(om).
+    let mut m = vec![0.0; n * n];
+    for (z, o) in rows.iter().zip(om) {
+        let a = |c: usize| if c == 0 { 1.0 } else { z[c - 1] };
+        for r in 0..n {
+            for c in 0..n {
+                m[r * n + c] += o * a(r) * a(c);
             }
         }
-        best.map(|(_, extra)| extra)
     }
+    // The ridge relative to the slopes' largest diagonal: it biases a spanned direction's
+    // slope by about 1e-12 of itself.
+    let ridge = 1e-12 * (1..n).map(|r| m[r * n + r]).fold(0.0, f64::max);
+    for r in 1..n {
+        m[r * n + r] += ridge;
+    }
+    // Solve M u = e₀ (Gaussian elimination, partial pivoting); then wᵢ = omᵢ·u·(1, zᵢ).
+    let mut u = vec![0.0; n];
+    u[0] = 1.0;
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&a, &b| m[a * n + col].abs().total_cmp(&m[b * n + col].abs()))?;
+        if m[pivot * n + col].abs() < 1e-300 {
+            return None;
+        }
+        if pivot != col {
+            for c in 0..n {
+                m.swap(col * n + c, pivot * n + c);
+            }
+            u.swap(col, pivot);
+        }
+        for r in col + 1..n {
+            let f = m[r * n + col] / m[col * n + col];
+            for c in col..n {
+                m[r * n + c] -= f * m[col * n + c];
+            }
+            u[r] -= f * u[col];
+        }
+    }
+    for col in (0..n).rev() {
+        let tail: f64 = (col + 1..n).map(|c| m[col * n + c] * u[c]).sum();
+        u[col] = (u[col] - tail) / m[col * n + col];
+    }
+    let w: Vec<f64> =
+        rows.iter().zip(om).map(|(z, o)| o * (u[0] + z.iter().zip(&u[1..]).map(|(a, b)| a * b).sum::<f64>())).collect();
+    w.iter().all(|w| w.is_finite()).then_some(w)
 }
 
 fn individual(x: Vec<f64>, eval: Evaluation) -> Individual {
@@ -511,4 +618,29 @@ fn survive(mut all: Vec<Individual>, n: usize) -> Vec<Individual> {
     // Crowding within the survivors' last front is recomputed for the next tournament.
     assign_ranks(&mut out);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::local_linear_weights;
+
+    #[test]
+    fn local_linear_weights_reproduce_a_plane_and_sum_to_one() {
+        let rows = vec![vec![0.1, -0.2], vec![-0.3, 0.05], vec![0.2, 0.3], vec![-0.1, -0.1], vec![0.4, 0.0]];
+        let om = [1.0, 2.0, 0.5, 4.0, 1.0];
+        let w = local_linear_weights(&rows, &om).unwrap();
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let f = |z: &[f64]| 1.5 - 2.0 * z[0] + 0.7 * z[1];
+        let fit: f64 = w.iter().zip(&rows).map(|(w, z)| w * f(z)).sum();
+        assert!((fit - 1.5).abs() < 1e-9, "{fit}");
+    }
+
+    #[test]
+    fn a_direction_the_points_do_not_span_gets_no_slope() {
+        // All points on z₁ = 0: the fit along z₀ is exact, z₁ enters nothing.
+        let rows = vec![vec![0.1, 0.0], vec![-0.2, 0.0], vec![0.3, 0.0]];
+        let w = local_linear_weights(&rows, &[1.0; 3]).unwrap();
+        let fit: f64 = w.iter().zip(&rows).map(|(w, z)| w * (4.0 + 10.0 * z[0])).sum();
+        assert!((fit - 4.0).abs() < 1e-9, "{fit}");
+    }
 }

@@ -258,7 +258,11 @@ struct WarmRecorder {
 impl Problem for WarmRecorder {
     fn variables(&self) -> Vec<Variable> {
         // Bounds of different scales, so that an unscaled distance would choose otherwise.
-        vec![Variable::Real { low: 0.0, high: 1.0 }, Variable::Real { low: 0.0, high: 100.0 }, Variable::Choice { n: 2 }]
+        vec![
+            Variable::Real { low: 0.0, high: 1.0 },
+            Variable::Real { low: 0.0, high: 100.0 },
+            Variable::Choice { n: 2 },
+        ]
     }
     fn n_objectives(&self) -> usize {
         2
@@ -314,4 +318,79 @@ fn a_child_starts_from_the_nearest_accepted_design_of_an_earlier_generation() {
     }
     assert!(checked > 100, "only {checked} children checked");
     assert!(scaling_mattered > 0, "no child where scaling the variables chose another design");
+}
+
+/// A plane in the variables of [`WarmRecorder`], at scales of its bounds: what a smoothly
+/// varying converged state stands for.
+fn plane(x: &[f64]) -> f64 {
+    2.0 + 3.0 * x[0] - 0.04 * x[1] + 0.5 * x[2]
+}
+
+/// [`WarmRecorder`] with `extra` = the design, the plane at it and its square; the plane is
+/// fitted, the square is not.
+struct FittedRecorder(WarmRecorder);
+
+impl Problem for FittedRecorder {
+    fn variables(&self) -> Vec<Variable> {
+        self.0.variables()
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn evaluate(&self, x: &[f64]) -> Evaluation {
+        let mut e = self.0.evaluate(x);
+        e.extra.extend([plane(x), plane(x).powi(2)]);
+        e
+    }
+    fn evaluate_warm(&self, x: &[f64], warm: Option<&[f64]>) -> Evaluation {
+        self.0.started.lock().unwrap().push((x.to_vec(), warm.map(<[f64]>::to_vec)));
+        self.evaluate(x)
+    }
+    fn warm_starts(&self, extra: &[f64]) -> bool {
+        self.0.warm_starts(extra)
+    }
+    fn warm_fitted(&self) -> Vec<usize> {
+        vec![3]
+    }
+}
+
+#[test]
+fn a_fitted_warm_start_is_exact_for_a_plane_and_the_rest_is_the_nearest_designs() {
+    let problem = FittedRecorder(WarmRecorder { started: Default::default() });
+    let nsga = Nsga2 { population: 24, generations: 12, seed: 5, ..Default::default() };
+    let mut generations: Vec<Vec<Vec<f64>>> = Vec::new();
+    nsga.run_observed(&problem, |_, evaluated, _| generations.push(evaluated.iter().map(|i| i.x.clone()).collect()));
+    let started = problem.0.started.into_inner().unwrap();
+    let scaled = |a: &[f64], b: &[f64]| (a[0] - b[0]).powi(2) + ((a[1] - b[1]) / 100.0).powi(2);
+    let (mut exact, mut nearest_exact, mut checked) = (0, 0, 0);
+    let mut before: Vec<Vec<f64>> = Vec::new();
+    for designs in &generations {
+        for x in designs {
+            let pool: Vec<&Vec<f64>> = before.iter().filter(|y| y[0] < 0.7 && y[2] == x[2]).collect();
+            let mut nearest: Option<&Vec<f64>> = None;
+            for y in &pool {
+                if nearest.is_none_or(|n| scaled(x, y) < scaled(x, n)) {
+                    nearest = Some(y);
+                }
+            }
+            let Some(nearest) = nearest else { continue };
+            let warm = started.iter().find(|(y, _)| y == x).expect("every evaluation recorded").1.clone().unwrap();
+            // The design's places and the square are the nearest design's, as they are.
+            assert_eq!(&warm[..3], &nearest[..], "design {x:?}");
+            assert_eq!(warm[4], plane(nearest).powi(2), "design {x:?}");
+            // Two varying variables: a fit takes the nearest 3 · 3 of the design's choice.
+            if pool.len() >= 9 {
+                checked += 1;
+                exact += usize::from((warm[3] - plane(x)).abs() < 1e-9);
+                nearest_exact += usize::from((plane(nearest) - plane(x)).abs() < 1e-9);
+            } else {
+                assert_eq!(warm[3], plane(nearest), "too few to fit: the nearest's, design {x:?}");
+            }
+        }
+        before.extend(designs.iter().cloned());
+    }
+    assert!(checked > 100, "only {checked} children fitted");
+    // Exact but where the child lies so far out that the fit is held to the neighbours' spread.
+    assert!(exact * 10 >= checked * 9, "{exact} of {checked} children started on the plane");
+    assert!(nearest_exact * 10 < checked, "the nearest design alone was on the plane for {nearest_exact} of {checked}");
 }
