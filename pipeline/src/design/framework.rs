@@ -644,11 +644,11 @@ impl DesignSpace {
         let distance_km = track.length_m() / 1e3;
         let opts = SimOptions { record: false, ..Default::default() };
         let diesel_kg_per_l = self.components.value("diesel_tank", "mass_kg_per_l")?;
-        let mut guess = warm.map_or(0.0, |w| w.fuel_kg_per_km);
+        // A fitted warm start may lie a little outside what a run can end in: kept within it.
+        let mut guess = warm.map_or(0.0, |w| w.fuel_kg_per_km.max(0.0));
         let mut start: StorageStart = match warm {
-            Some(w) if !plug_in => {
-                [w.start_battery, w.start_supercapacitor, w.start_flywheel].map(|f| f.is_finite().then_some(f))
-            }
+            Some(w) if !plug_in => [w.start_battery, w.start_supercapacitor, w.start_flywheel]
+                .map(|f| f.is_finite().then(|| f.clamp(0.0, 1.0))),
             _ => [None; 3],
         };
         let mut iterations = 0;
@@ -657,6 +657,7 @@ impl DesignSpace {
         let mut last: Option<(ddm::RunResult, Vehicle, ChargeBalance)> = None;
         let mut failure: Option<(&str, f64)> = None;
         let mut bill = None;
+        let mut runs_seen: StorageRuns = [None; 3];
         while iterations < cfg.inner_loop.max_iterations {
             iterations += 1;
             let (vehicle, b) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
@@ -675,7 +676,7 @@ impl DesignSpace {
                     gap = if plug_in { 0.0 } else { balance.gap };
                     guess = new;
                     if !plug_in {
-                        start = balance.end;
+                        start = next_start(&mut runs_seen, &balance);
                     }
                     last = Some((r, vehicle, balance));
                     if change <= cfg.inner_loop.fuel_mass_tolerance && gap <= cfg.inner_loop.charge_tolerance {
@@ -894,8 +895,41 @@ struct ChargeBalance {
     refill_grid_j: f64,
     refill_diesel_l: f64,
     refill_hydrogen_kg: f64,
-    /// Each storage's end state as a share of its window: where the next run starts.
+    /// Each storage's start and end state as a share of its window.
+    start: StorageStart,
     end: StorageStart,
+}
+
+/// Each storage's last run of an inner loop: its start and end shares.
+type StorageRuns = [Option<(f64, f64)>; 3];
+
+/// The largest factor by which [`next_start`] moves a start beyond where the run ended.
+const SECANT_MOST: f64 = 10.0;
+
+/// Where each storage's next run starts: where this one ended, or, from the second run on, the
+/// secant's estimate of the run's fixed point (the start that the run ends in): with
+/// `g(s) = end − start`, `s − g(s)·(s − s′)/(g(s) − g(s′))` from this run and the one
+/// before (`runs`, updated). Where the run hardly moves the state — a short line, whose
+/// charge-sustaining controller barely acts in one run — the plain iteration creeps towards the
+/// fixed point by a few per cent of the gap a run (the end state's slope in the start near 1)
+/// and stopped wherever the tolerance was first met, or not within the loop's runs at all;
+/// the secant goes to it. Taken only where the slope it sees is below 1 (the run contracts),
+/// at most [`SECANT_MOST`] times the plain step, within the window.
+fn next_start(runs: &mut StorageRuns, balance: &ChargeBalance) -> StorageStart {
+    let mut next = balance.end;
+    for k in 0..STORAGE_KINDS.len() {
+        let (Some(s), Some(e)) = (balance.start[k], balance.end[k]) else { continue };
+        if let Some((s0, e0)) = runs[k] {
+            let (g, g0) = (e - s, e0 - s0);
+            // The end state's slope in the start, 1 + (g − g0)/(s − s0), below 1.
+            if s != s0 && (g - g0) / (s - s0) < 0.0 {
+                let factor = ((s - s0) / (g0 - g)).min(SECANT_MOST);
+                next[k] = Some((s + factor * g).clamp(0.0, 1.0));
+            }
+        }
+        runs[k] = Some((s, e));
+    }
+    next
 }
 
 impl ChargeBalance {
@@ -910,6 +944,7 @@ impl ChargeBalance {
             b.run_min_j += t.soc_min.map_or(t.stored_start_j.min(t.stored_end_j), |s| w.stored_at(s));
             b.gap = b.gap.max((t.stored_end_j - t.stored_start_j).abs() / w.usable_j());
             if let Some(k) = STORAGE_KINDS.iter().position(|k| *k == w.kind) {
+                b.start[k] = Some(w.share(t.stored_start_j));
                 b.end[k] = Some(w.share(t.stored_end_j));
             }
             let deficit_j = (t.stored_start_j - t.stored_end_j).max(0.0);
@@ -1028,11 +1063,50 @@ impl optim::Problem for TrackProblem<'_> {
     fn warm_starts(&self, extra: &[f64]) -> bool {
         Extra::from_slice(extra).is_some_and(|e| e.converged > 0.0)
     }
+    /// The converged fuel and storage states, which vary smoothly with the sizes: a child's
+    /// inner loop starts from a plane fitted through its nearest converged designs' (a
+    /// supercapacitor's converged share moves by about 1 % of its window per 10 kW of diesel,
+    /// as much as the loop's tolerance).
+    fn warm_fitted(&self) -> Vec<usize> {
+        ["fuel_kg_per_km", "start_battery", "start_supercapacitor", "start_flywheel"]
+            .iter()
+            .filter_map(|name| EXTRA.iter().position(|e| e == name))
+            .collect()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A run whose storage (the supercapacitor's place) ends at `a + b·start`.
+    fn linear_run(start: f64, a: f64, b: f64) -> ChargeBalance {
+        let mut balance = ChargeBalance::default();
+        balance.start[1] = Some(start);
+        balance.end[1] = Some(a + b * start);
+        balance
+    }
+
+    #[test]
+    fn the_secant_goes_to_the_fixed_point_of_a_linear_run() {
+        // End = 0.05 + 0.9·start: the fixed point 0.5; the plain iteration closes a tenth of the
+        // gap a run (from 0.2: 0.23, 0.257, …), the secant lands on it at the second run.
+        let (a, b) = (0.05, 0.9);
+        let mut runs: StorageRuns = [None; 3];
+        let first = next_start(&mut runs, &linear_run(0.2, a, b));
+        assert_eq!(first[1], Some(a + b * 0.2), "the first run: where it ended");
+        assert_eq!([first[0], first[2]], [None, None]);
+        let second = next_start(&mut runs, &linear_run(first[1].unwrap(), a, b));
+        assert!((second[1].unwrap() - a / (1.0 - b)).abs() < 1e-12, "{second:?}");
+        // A slope near 1: at most SECANT_MOST plain steps; a slope above 1: the plain step.
+        for (b, factor) in [(0.99, SECANT_MOST), (1.2, 1.0)] {
+            let mut runs: StorageRuns = [None; 3];
+            let s1 = next_start(&mut runs, &linear_run(0.3, 0.0, b))[1].unwrap();
+            let s2 = next_start(&mut runs, &linear_run(s1, 0.0, b))[1].unwrap();
+            let plain = b * s1 - s1;
+            assert!((s2 - (s1 + factor * plain).clamp(0.0, 1.0)).abs() < 1e-12, "slope {b}: {s2}");
+        }
+    }
 
     fn root() -> std::path::PathBuf {
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
