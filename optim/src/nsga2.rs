@@ -153,9 +153,9 @@ impl Nsga2 {
         }
         let xs: Vec<(Vec<f64>, Option<usize>)> = xs.into_iter().map(|x| (x, None)).collect();
         let mut archive = Archive::default();
-        let mut warm = WarmStarts::new(problem);
+        let mut warm = WarmStarts::new(problem, &vars);
         let mut pop =
-            Population { individuals: evaluate(problem, &vars, xs, &[], &warm), evaluations: n, ..Default::default() };
+            Population { individuals: evaluate(problem, xs, &[], &warm), evaluations: n, ..Default::default() };
         archive.add(&pop.individuals);
         warm.add(problem, &pop.individuals);
         assign_ranks(&mut pop.individuals);
@@ -188,7 +188,7 @@ impl Nsga2 {
             let known: Vec<Option<Evaluation>> = children.iter().map(|(x, _)| archive.get(x)).collect();
             let fresh: Vec<(Vec<f64>, Option<usize>)> =
                 children.iter().zip(&known).filter(|(_, k)| k.is_none()).map(|(c, _)| c.clone()).collect();
-            let evaluated = evaluate(problem, &vars, fresh, &pop.individuals, &warm);
+            let evaluated = evaluate(problem, fresh, &pop.individuals, &warm);
             archive.add(&evaluated);
             warm.add(problem, &evaluated);
             let mut fresh = evaluated.iter();
@@ -300,14 +300,13 @@ fn random_design(vars: &[Variable], rng: &mut Rng) -> Vec<f64> {
 /// `warm`, else from its first parent.
 fn evaluate<P: Problem>(
     problem: &P,
-    vars: &[Variable],
     xs: Vec<(Vec<f64>, Option<usize>)>,
     parents: &[Individual],
     warm: &WarmStarts,
 ) -> Vec<Individual> {
     xs.into_par_iter()
         .map(|(x, parent)| {
-            let fitted = warm.start_for(vars, &x);
+            let fitted = warm.start_for(&x);
             let from = match &fitted {
                 Some(extra) => Some(extra.as_slice()),
                 None => parent.map(|p| parents[p].eval.extra.as_slice()),
@@ -319,17 +318,29 @@ fn evaluate<P: Problem>(
 }
 
 /// The designs evaluated so far that may warm-start a child (`Problem::warm_starts`), in
-/// evaluation order: their variables and `extra`; and the places of `extra` a child's warm
-/// start takes from a linear fit to its nearest (`Problem::warm_fitted`).
-#[derive(Default)]
+/// evaluation order: their variables and `extra`; how each variable enters the distance; and
+/// the places of `extra` a child's warm start takes from a linear fit to its nearest
+/// (`Problem::warm_fitted`).
 struct WarmStarts {
     designs: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Per variable: its range where it varies (real or stepped, `high > low`), `None` for a
+    /// choice (which must be equal) or a fixed value.
+    scale: Vec<Option<f64>>,
+    choice: Vec<bool>,
     fitted: Vec<usize>,
 }
 
 impl WarmStarts {
-    fn new<P: Problem>(problem: &P) -> WarmStarts {
-        WarmStarts { designs: Vec::new(), fitted: problem.warm_fitted() }
+    fn new<P: Problem>(problem: &P, vars: &[Variable]) -> WarmStarts {
+        let scale = vars
+            .iter()
+            .map(|v| match v.bounds() {
+                Some((low, high)) if high > low => Some(high - low),
+                _ => None,
+            })
+            .collect();
+        let choice = vars.iter().map(|v| v.bounds().is_none()).collect();
+        WarmStarts { designs: Vec::new(), scale, choice, fitted: problem.warm_fitted() }
     }
 
     fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
@@ -342,25 +353,19 @@ impl WarmStarts {
     /// `x`'s; the first of equals), its fitted places from a weighted linear fit to the
     /// nearest `3(d + 1)` (d: the variables that vary) where that many are known and those
     /// places finite in all of them. `None` where no design has `x`'s choices.
-    fn start_for(&self, vars: &[Variable], x: &[f64]) -> Option<Vec<f64>> {
-        let scale: Vec<Option<f64>> = vars
-            .iter()
-            .map(|v| match v.bounds() {
-                Some((low, high)) if high > low => Some(high - low),
-                _ => None,
-            })
-            .collect();
+    fn start_for(&self, x: &[f64]) -> Option<Vec<f64>> {
+        let scale = &self.scale;
         let varying = scale.iter().filter(|s| s.is_some()).count();
         let k = if self.fitted.is_empty() { 1 } else { 3 * (varying + 1) };
         // The k nearest, by (distance, evaluation order), kept sorted.
         let mut near: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
         'designs: for (index, (y, _)) in self.designs.iter().enumerate() {
             let mut d = 0.0;
-            for ((v, (a, b)), s) in vars.iter().zip(x.iter().zip(y)).zip(&scale) {
-                match (v.bounds(), s) {
-                    (_, Some(s)) => d += ((a - b) / s).powi(2),
-                    (None, _) if a != b => continue 'designs,
-                    _ => {}
+            for (((a, b), s), &choice) in x.iter().zip(y).zip(scale).zip(&self.choice) {
+                match s {
+                    Some(s) => d += ((a - b) / s).powi(2),
+                    None if choice && a != b => continue 'designs,
+                    None => {}
                 }
             }
             if near.len() == k && d >= near[k - 1].0 {
@@ -380,7 +385,7 @@ impl WarmStarts {
             .iter()
             .map(|&(_, i)| {
                 let y = &self.designs[i].0;
-                x.iter().zip(y).zip(&scale).filter_map(|((a, b), s)| s.map(|s| (b - a) / s)).collect()
+                x.iter().zip(y).zip(scale).filter_map(|((a, b), s)| s.map(|s| (b - a) / s)).collect()
             })
             .collect();
         // Each weighted by the inverse of its squared distance (the nearest count most).

@@ -657,7 +657,6 @@ impl DesignSpace {
         let mut last: Option<(ddm::RunResult, Vehicle, ChargeBalance)> = None;
         let mut failure: Option<(&str, f64)> = None;
         let mut bill = None;
-        let mut runs_seen: StorageRuns = [None; 3];
         while iterations < cfg.inner_loop.max_iterations {
             iterations += 1;
             let (vehicle, b) = self.vehicle(d, guess * cfg.service.daily_range_km, &start)?;
@@ -676,7 +675,7 @@ impl DesignSpace {
                     gap = if plug_in { 0.0 } else { balance.gap };
                     guess = new;
                     if !plug_in {
-                        start = next_start(&mut runs_seen, &balance);
+                        start = next_start(last.as_ref().map(|l| &l.2), &balance);
                     }
                     last = Some((r, vehicle, balance));
                     if change <= cfg.inner_loop.fuel_mass_tolerance && gap <= cfg.inner_loop.charge_tolerance {
@@ -900,34 +899,32 @@ struct ChargeBalance {
     end: StorageStart,
 }
 
-/// Each storage's last run of an inner loop: its start and end shares.
-type StorageRuns = [Option<(f64, f64)>; 3];
-
 /// The largest factor by which [`next_start`] moves a start beyond where the run ended.
 const SECANT_MOST: f64 = 10.0;
 
 /// Where each storage's next run starts: where this one ended, or, from the second run on, the
 /// secant's estimate of the run's fixed point (the start that the run ends in): with
 /// `g(s) = end − start`, `s − g(s)·(s − s′)/(g(s) − g(s′))` from this run and the one
-/// before (`runs`, updated). Where the run hardly moves the state — a short line, whose
+/// before (`before`, the loop's last run). Where the run hardly moves the state — a short line, whose
 /// charge-sustaining controller barely acts in one run — the plain iteration creeps towards the
 /// fixed point by a few per cent of the gap a run (the end state's slope in the start near 1)
 /// and stopped wherever the tolerance was first met, or not within the loop's runs at all;
 /// the secant goes to it. Taken only where the slope it sees is below 1 (the run contracts),
 /// at most [`SECANT_MOST`] times the plain step, within the window.
-fn next_start(runs: &mut StorageRuns, balance: &ChargeBalance) -> StorageStart {
+fn next_start(before: Option<&ChargeBalance>, balance: &ChargeBalance) -> StorageStart {
     let mut next = balance.end;
-    for k in 0..STORAGE_KINDS.len() {
-        let (Some(s), Some(e)) = (balance.start[k], balance.end[k]) else { continue };
-        if let Some((s0, e0)) = runs[k] {
-            let (g, g0) = (e - s, e0 - s0);
-            // The end state's slope in the start, 1 + (g − g0)/(s − s0), below 1.
-            if s != s0 && (g - g0) / (s - s0) < 0.0 {
-                let factor = ((s - s0) / (g0 - g)).min(SECANT_MOST);
-                next[k] = Some((s + factor * g).clamp(0.0, 1.0));
-            }
+    let Some(before) = before else { return next };
+    for (k, slot) in next.iter_mut().enumerate() {
+        let (Some(s), Some(e), Some(s0), Some(e0)) = (balance.start[k], balance.end[k], before.start[k], before.end[k])
+        else {
+            continue;
+        };
+        let (g, g0) = (e - s, e0 - s0);
+        // The end state's slope in the start, 1 + (g − g0)/(s − s0), below 1.
+        if s != s0 && (g - g0) / (s - s0) < 0.0 {
+            let factor = ((s - s0) / (g0 - g)).min(SECANT_MOST);
+            *slot = Some((s + factor * g).clamp(0.0, 1.0));
         }
-        runs[k] = Some((s, e));
     }
     next
 }
@@ -1092,17 +1089,17 @@ mod tests {
         // End = 0.05 + 0.9·start: the fixed point 0.5; the plain iteration closes a tenth of the
         // gap a run (from 0.2: 0.23, 0.257, …), the secant lands on it at the second run.
         let (a, b) = (0.05, 0.9);
-        let mut runs: StorageRuns = [None; 3];
-        let first = next_start(&mut runs, &linear_run(0.2, a, b));
+        let run1 = linear_run(0.2, a, b);
+        let first = next_start(None, &run1);
         assert_eq!(first[1], Some(a + b * 0.2), "the first run: where it ended");
         assert_eq!([first[0], first[2]], [None, None]);
-        let second = next_start(&mut runs, &linear_run(first[1].unwrap(), a, b));
+        let second = next_start(Some(&run1), &linear_run(first[1].unwrap(), a, b));
         assert!((second[1].unwrap() - a / (1.0 - b)).abs() < 1e-12, "{second:?}");
         // A slope near 1: at most SECANT_MOST plain steps; a slope above 1: the plain step.
         for (b, factor) in [(0.99, SECANT_MOST), (1.2, 1.0)] {
-            let mut runs: StorageRuns = [None; 3];
-            let s1 = next_start(&mut runs, &linear_run(0.3, 0.0, b))[1].unwrap();
-            let s2 = next_start(&mut runs, &linear_run(s1, 0.0, b))[1].unwrap();
+            let run1 = linear_run(0.3, 0.0, b);
+            let s1 = next_start(None, &run1)[1].unwrap();
+            let s2 = next_start(Some(&run1), &linear_run(s1, 0.0, b))[1].unwrap();
             let plain = b * s1 - s1;
             assert!((s2 - (s1 + factor * plain).clamp(0.0, 1.0)).abs() < 1e-12, "slope {b}: {s2}");
         }
