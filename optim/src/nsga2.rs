@@ -112,6 +112,34 @@ pub fn dominates(a: &[f64], b: &[f64]) -> bool {
     better
 }
 
+/// Which of `points` no other point [`dominates`]: the same answer as testing every pair, in
+/// O(n log n + n·f) for a front of f, not O(n²). In lexicographic order of the objectives
+/// (NaN as the worst value, −0 as 0, as [`dominates`] compares) every point's dominators come
+/// before it, and a dominated point is dominated by one on the front (dominance is
+/// transitive): so each point is tested against the front found so far alone. Equal points
+/// dominate nothing and are all kept.
+pub fn non_dominated(points: &[&[f64]]) -> Vec<bool> {
+    let key = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
+    let lexicographic = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(&x, &y)| key(x).partial_cmp(&key(y)).unwrap_or(std::cmp::Ordering::Equal))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    };
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&i, &j| lexicographic(points[i], points[j]));
+    let mut front: Vec<usize> = Vec::new();
+    let mut keep = vec![false; points.len()];
+    for i in order {
+        if !front.iter().any(|&f| dominates(points[f], points[i])) {
+            front.push(i);
+            keep[i] = true;
+        }
+    }
+    keep
+}
+
 /// Constraint domination: feasibility first, then violation, then Pareto dominance.
 pub fn constraint_dominates(a: &Individual, b: &Individual) -> bool {
     match (a.feasible(), b.feasible()) {
@@ -360,16 +388,22 @@ impl WarmStarts {
         // The k nearest, by (distance, evaluation order), kept sorted.
         let mut near: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
         'designs: for (index, (y, _)) in self.designs.iter().enumerate() {
+            // A design whose partial sum already reaches the k-th nearest's distance is no
+            // nearer in full (the terms are not negative): left there.
+            // (Until k are known, NaN: no sum reaches it.)
+            let farthest = if near.len() == k { near[k - 1].0 } else { f64::NAN };
             let mut d = 0.0;
             for (((a, b), s), &choice) in x.iter().zip(y).zip(scale).zip(&self.choice) {
                 match s {
-                    Some(s) => d += ((a - b) / s).powi(2),
+                    Some(s) => {
+                        d += ((a - b) / s).powi(2);
+                        if d >= farthest {
+                            continue 'designs;
+                        }
+                    }
                     None if choice && a != b => continue 'designs,
                     None => {}
                 }
-            }
-            if near.len() == k && d >= near[k - 1].0 {
-                continue;
             }
             let at = near.partition_point(|&(e, _)| e <= d);
             near.insert(at, (d, index));
@@ -627,7 +661,33 @@ fn survive(mut all: Vec<Individual>, n: usize) -> Vec<Individual> {
 
 #[cfg(test)]
 mod tests {
-    use super::local_linear_weights;
+    use super::{dominates, local_linear_weights, non_dominated};
+    use crate::rng::Rng;
+
+    #[test]
+    fn the_sorted_front_is_every_pair_tested() {
+        // Points on a coarse grid (many ties and equal points), with NaN, -0 and 0, in two to
+        // four objectives: the kept set is the points no other point dominates, by definition.
+        let mut rng = Rng::new(7);
+        for case in 0..200 {
+            let (n, m) = (1 + rng.below(120), 2 + case % 3);
+            let points: Vec<Vec<f64>> = (0..n)
+                .map(|_| {
+                    (0..m)
+                        .map(|_| match rng.below(20) {
+                            0 => f64::NAN,
+                            1 => -0.0,
+                            _ => rng.below(6) as f64,
+                        })
+                        .collect()
+                })
+                .collect();
+            let refs: Vec<&[f64]> = points.iter().map(|p| p.as_slice()).collect();
+            let by_pairs: Vec<bool> = refs.iter().map(|a| !refs.iter().any(|b| dominates(b, a))).collect();
+            assert_eq!(non_dominated(&refs), by_pairs, "case {case}: {points:?}");
+            assert!(by_pairs.iter().any(|&k| k), "a nonempty set has a front");
+        }
+    }
 
     #[test]
     fn local_linear_weights_reproduce_a_plane_and_sum_to_one() {

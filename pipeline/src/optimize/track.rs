@@ -162,11 +162,11 @@ pub fn optimize_track(
     meter.finish();
     let evaluations: usize = runs.iter().map(|r| r.evaluations).sum();
     let repeats: usize = runs.iter().map(|r| r.repeats).sum();
-    let designs: Vec<DesignRow> = runs.iter().flat_map(|r| r.designs.iter().cloned()).collect();
+    let best: Vec<DesignRow> = runs.iter().filter_map(|r| best_of(&r.designs)).cloned().collect();
+    let designs: Vec<DesignRow> = runs.into_iter().flat_map(|r| r.designs).collect();
     // The front of everything evaluated, not of the final populations: a design met early
     // and crowded out later still beats what dominates nothing (issue 20, item 1).
-    let front = non_dominated(designs.iter().filter(|r| on_front_candidate(r)).cloned().collect());
-    let best: Vec<DesignRow> = runs.iter().filter_map(|r| best_of(&r.designs)).cloned().collect();
+    let front = non_dominated(&designs);
     let track_id = space.track.id.clone();
     // A track's tables and plot are renamed into place together once all are written, the
     // runs row (the fingerprint a rerun resumes by) last: a full disk or a kill while writing
@@ -371,12 +371,13 @@ fn on_front_candidate(r: &DesignRow) -> bool {
     r.individual.feasible() && r.individual.eval.objectives.iter().all(|v| v.is_finite())
 }
 
-/// The rows no other row dominates (all are feasible), in their order.
-fn non_dominated(rows: Vec<DesignRow>) -> Vec<DesignRow> {
-    let objectives: Vec<&[f64]> = rows.iter().map(|r| r.individual.eval.objectives.as_slice()).collect();
-    let keep: Vec<bool> =
-        objectives.iter().map(|a| !objectives.iter().any(|b| optim::nsga2::dominates(b, a))).collect();
-    rows.into_iter().zip(keep).filter_map(|(r, k)| k.then_some(r)).collect()
+/// The candidates for the front ([`on_front_candidate`]) no other candidate dominates, in
+/// their order.
+fn non_dominated(rows: &[DesignRow]) -> Vec<DesignRow> {
+    let candidates: Vec<&DesignRow> = rows.iter().filter(|r| on_front_candidate(r)).collect();
+    let objectives: Vec<&[f64]> = candidates.iter().map(|r| r.individual.eval.objectives.as_slice()).collect();
+    let keep = optim::nsga2::non_dominated(&objectives);
+    candidates.into_iter().zip(keep).filter(|(_, k)| *k).map(|(r, _)| r.clone()).collect()
 }
 
 /// An architecture's best design: its lowest-LCC feasible one (the first of equals), or,
