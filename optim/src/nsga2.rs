@@ -98,7 +98,6 @@ impl Population {
 /// dominated by any number and dominates nothing (plain comparisons with NaN are all false,
 /// which would leave it never dominated).
 pub fn dominates(a: &[f64], b: &[f64]) -> bool {
-    let worst_if_nan = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
     let mut better = false;
     for (x, y) in a.iter().zip(b) {
         let (x, y) = (worst_if_nan(*x), worst_if_nan(*y));
@@ -112,6 +111,11 @@ pub fn dominates(a: &[f64], b: &[f64]) -> bool {
     better
 }
 
+/// An objective as [`dominates`] compares it: NaN as the worst value there is.
+fn worst_if_nan(v: f64) -> f64 {
+    if v.is_nan() { f64::INFINITY } else { v }
+}
+
 /// Which of `points` no other point [`dominates`]: the same answer as testing every pair, in
 /// O(n log n + n·f) for a front of f, not O(n²). In lexicographic order of the objectives
 /// (NaN as the worst value, −0 as 0, as [`dominates`] compares) every point's dominators come
@@ -119,11 +123,10 @@ pub fn dominates(a: &[f64], b: &[f64]) -> bool {
 /// transitive): so each point is tested against the front found so far alone. Equal points
 /// dominate nothing and are all kept.
 pub fn non_dominated(points: &[&[f64]]) -> Vec<bool> {
-    let key = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
     let lexicographic = |a: &[f64], b: &[f64]| {
         a.iter()
             .zip(b)
-            .map(|(&x, &y)| key(x).partial_cmp(&key(y)).unwrap_or(std::cmp::Ordering::Equal))
+            .map(|(&x, &y)| worst_if_nan(x).partial_cmp(&worst_if_nan(y)).unwrap_or(std::cmp::Ordering::Equal))
             .find(|o| o.is_ne())
             .unwrap_or(std::cmp::Ordering::Equal)
     };
@@ -351,24 +354,39 @@ fn evaluate<P: Problem>(
 /// (`Problem::warm_fitted`).
 struct WarmStarts {
     designs: Vec<(Vec<f64>, Vec<f64>)>,
-    /// Per variable: its range where it varies (real or stepped, `high > low`), `None` for a
-    /// choice (which must be equal) or a fixed value.
-    scale: Vec<Option<f64>>,
-    choice: Vec<bool>,
+    /// Per variable, how it enters the distance.
+    axes: Vec<Axis>,
     fitted: Vec<usize>,
+    /// How many nearest designs a child's start is taken from: 1, or 3(d + 1) to fit a plane
+    /// in the d variables that vary.
+    k: usize,
+}
+
+/// How a variable enters the warm starts' distance.
+#[derive(Clone, Copy)]
+enum Axis {
+    /// Real or stepped with `high > low`: scaled by its range.
+    Scaled(f64),
+    /// A choice: a design with another one is no warm start.
+    Choice,
+    /// A fixed value: it does not enter.
+    Fixed,
 }
 
 impl WarmStarts {
     fn new<P: Problem>(problem: &P, vars: &[Variable]) -> WarmStarts {
-        let scale = vars
+        let axes: Vec<Axis> = vars
             .iter()
             .map(|v| match v.bounds() {
-                Some((low, high)) if high > low => Some(high - low),
-                _ => None,
+                Some((low, high)) if high > low => Axis::Scaled(high - low),
+                Some(_) => Axis::Fixed,
+                None => Axis::Choice,
             })
             .collect();
-        let choice = vars.iter().map(|v| v.bounds().is_none()).collect();
-        WarmStarts { designs: Vec::new(), scale, choice, fitted: problem.warm_fitted() }
+        let fitted = problem.warm_fitted();
+        let varying = axes.iter().filter(|a| matches!(a, Axis::Scaled(_))).count();
+        let k = if fitted.is_empty() { 1 } else { 3 * (varying + 1) };
+        WarmStarts { designs: Vec::new(), axes, fitted, k }
     }
 
     fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
@@ -382,9 +400,7 @@ impl WarmStarts {
     /// nearest `3(d + 1)` (d: the variables that vary) where that many are known and those
     /// places finite in all of them. `None` where no design has `x`'s choices.
     fn start_for(&self, x: &[f64]) -> Option<Vec<f64>> {
-        let scale = &self.scale;
-        let varying = scale.iter().filter(|s| s.is_some()).count();
-        let k = if self.fitted.is_empty() { 1 } else { 3 * (varying + 1) };
+        let k = self.k;
         // The k nearest, by (distance, evaluation order), kept sorted.
         let mut near: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
         'designs: for (index, (y, _)) in self.designs.iter().enumerate() {
@@ -393,16 +409,16 @@ impl WarmStarts {
             // (Until k are known, NaN: no sum reaches it.)
             let farthest = if near.len() == k { near[k - 1].0 } else { f64::NAN };
             let mut d = 0.0;
-            for (((a, b), s), &choice) in x.iter().zip(y).zip(scale).zip(&self.choice) {
-                match s {
-                    Some(s) => {
+            for ((a, b), axis) in x.iter().zip(y).zip(&self.axes) {
+                match *axis {
+                    Axis::Scaled(s) => {
                         d += ((a - b) / s).powi(2);
                         if d >= farthest {
                             continue 'designs;
                         }
                     }
-                    None if choice && a != b => continue 'designs,
-                    None => {}
+                    Axis::Choice if a != b => continue 'designs,
+                    Axis::Choice | Axis::Fixed => {}
                 }
             }
             let at = near.partition_point(|&(e, _)| e <= d);
@@ -419,7 +435,14 @@ impl WarmStarts {
             .iter()
             .map(|&(_, i)| {
                 let y = &self.designs[i].0;
-                x.iter().zip(y).zip(scale).filter_map(|((a, b), s)| s.map(|s| (b - a) / s)).collect()
+                x.iter()
+                    .zip(y)
+                    .zip(&self.axes)
+                    .filter_map(|((a, b), axis)| match *axis {
+                        Axis::Scaled(s) => Some((b - a) / s),
+                        Axis::Choice | Axis::Fixed => None,
+                    })
+                    .collect()
             })
             .collect();
         // Each weighted by the inverse of its squared distance (the nearest count most).
