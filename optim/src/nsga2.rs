@@ -356,6 +356,12 @@ struct WarmStarts {
     designs: Vec<(Vec<f64>, Vec<f64>)>,
     /// Per variable, how it enters the distance.
     axes: Vec<Axis>,
+    /// The first variable that varies (`Scaled`), and the designs in the order of its value
+    /// (index order among equals): the search starts at a child's value and goes outwards,
+    /// and stops on a side where that variable's term alone exceeds the k-th nearest's
+    /// distance. `None` where no variable varies.
+    lead: Option<usize>,
+    by_lead: Vec<usize>,
     fitted: Vec<usize>,
     /// How many nearest designs a child's start is taken from: 1, or 3(d + 1) to fit a plane
     /// in the d variables that vary.
@@ -386,12 +392,87 @@ impl WarmStarts {
         let fitted = problem.warm_fitted();
         let varying = axes.iter().filter(|a| matches!(a, Axis::Scaled(_))).count();
         let k = if fitted.is_empty() { 1 } else { 3 * (varying + 1) };
-        WarmStarts { designs: Vec::new(), axes, fitted, k }
+        let lead = axes.iter().position(|a| matches!(a, Axis::Scaled(_)));
+        WarmStarts { designs: Vec::new(), axes, lead, by_lead: Vec::new(), fitted, k }
     }
 
     fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
         let accepted = evaluated.iter().filter(|i| problem.warm_starts(&i.eval.extra));
         self.designs.extend(accepted.map(|i| (i.x.clone(), i.eval.extra.clone())));
+        if let Some(l) = self.lead {
+            let designs = &self.designs;
+            self.by_lead = (0..designs.len()).collect();
+            self.by_lead.sort_by(|&a, &b| designs[a].0[l].total_cmp(&designs[b].0[l]).then(a.cmp(&b)));
+        }
+    }
+
+    /// Design `index` among the `k` nearest to `x` so far (`near`, sorted by distance, then
+    /// evaluation order): its place there, or nothing where it is no nearer than the k-th.
+    fn consider(&self, x: &[f64], index: usize, near: &mut Vec<(f64, usize)>) {
+        let k = self.k;
+        // A design whose partial sum already exceeds the k-th nearest's distance is no
+        // nearer in full (the terms are not negative): left there. (Until k are known, NaN:
+        // no sum exceeds it.) An equal one may still come first by its evaluation order.
+        let farthest = if near.len() == k { near[k - 1].0 } else { f64::NAN };
+        let mut d = 0.0;
+        for ((a, b), axis) in x.iter().zip(&self.designs[index].0).zip(&self.axes) {
+            match *axis {
+                Axis::Scaled(s) => {
+                    d += ((a - b) / s).powi(2);
+                    if d > farthest {
+                        return;
+                    }
+                }
+                Axis::Choice if a != b => return,
+                Axis::Choice | Axis::Fixed => {}
+            }
+        }
+        let at = near.partition_point(|&(e, i)| e < d || (e == d && i < index));
+        if at < k {
+            near.insert(at, (d, index));
+            near.truncate(k);
+        }
+    }
+
+    /// The `k` nearest designs to `x` with their squared scaled distances, by (distance,
+    /// evaluation order): as a scan of every design in evaluation order finds them, without
+    /// reaching those whose lead variable alone puts them farther than the k-th nearest.
+    /// (The lead term is one of the distance's non-negative terms, and a rounded sum is
+    /// never below one of its terms, so a design beyond that bound cannot enter; the term
+    /// grows monotonically away from `x`'s value, so neither can any beyond it.)
+    fn nearest(&self, x: &[f64]) -> Vec<(f64, usize)> {
+        let mut near: Vec<(f64, usize)> = Vec::with_capacity(self.k + 1);
+        let (Some(l), Axis::Scaled(s)) = (self.lead, self.lead.map_or(Axis::Fixed, |l| self.axes[l])) else {
+            for index in 0..self.designs.len() {
+                self.consider(x, index, &mut near);
+            }
+            return near;
+        };
+        let term = |index: usize| ((x[l] - self.designs[index].0[l]) / s).powi(2);
+        let order = &self.by_lead;
+        let split = order.partition_point(|&i| self.designs[i].0[l] < x[l]);
+        let (mut below, mut above) = (split, split);
+        loop {
+            // A side is done once its next design's lead term exceeds the k-th distance.
+            let open = |t: &f64| near.len() < self.k || *t <= near[self.k - 1].0;
+            let down = (below > 0).then(|| term(order[below - 1])).filter(open);
+            let up = (above < order.len()).then(|| term(order[above])).filter(open);
+            match (down, up) {
+                (Some(a), Some(b)) if a <= b => {
+                    below -= 1;
+                    self.consider(x, order[below], &mut near);
+                }
+                (_, Some(_)) => {
+                    self.consider(x, order[above], &mut near);
+                    above += 1;
+                }
+                (Some(_), None) => {
+                    below -= 1;
+                    self.consider(x, order[below], &mut near);
+                }
+                (None, None) => return near,
+            }
+        }
     }
 
     /// The `extra` a child `x` starts from: the nearest design's (the least sum of squared
@@ -401,30 +482,7 @@ impl WarmStarts {
     /// places finite in all of them. `None` where no design has `x`'s choices.
     fn start_for(&self, x: &[f64]) -> Option<Vec<f64>> {
         let k = self.k;
-        // The k nearest, by (distance, evaluation order), kept sorted.
-        let mut near: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
-        'designs: for (index, (y, _)) in self.designs.iter().enumerate() {
-            // A design whose partial sum already reaches the k-th nearest's distance is no
-            // nearer in full (the terms are not negative): left there.
-            // (Until k are known, NaN: no sum reaches it.)
-            let farthest = if near.len() == k { near[k - 1].0 } else { f64::NAN };
-            let mut d = 0.0;
-            for ((a, b), axis) in x.iter().zip(y).zip(&self.axes) {
-                match *axis {
-                    Axis::Scaled(s) => {
-                        d += ((a - b) / s).powi(2);
-                        if d >= farthest {
-                            continue 'designs;
-                        }
-                    }
-                    Axis::Choice if a != b => continue 'designs,
-                    Axis::Choice | Axis::Fixed => {}
-                }
-            }
-            let at = near.partition_point(|&(e, _)| e <= d);
-            near.insert(at, (d, index));
-            near.truncate(k);
-        }
+        let near = self.nearest(x);
         let &(_, first) = near.first()?;
         let mut extra = self.designs[first].1.clone();
         if near.len() < k || self.fitted.is_empty() {
@@ -684,8 +742,72 @@ fn survive(mut all: Vec<Individual>, n: usize) -> Vec<Individual> {
 
 #[cfg(test)]
 mod tests {
-    use super::{dominates, local_linear_weights, non_dominated};
+    use super::{Axis, WarmStarts, dominates, local_linear_weights, non_dominated};
     use crate::rng::Rng;
+
+    #[test]
+    fn the_pruned_search_finds_the_nearest_as_a_scan_of_all_does() {
+        // Designs on a coarse grid (equal distances, equal designs), with a choice and a fixed
+        // variable among scaled ones: the k nearest by (distance, evaluation order) as sorting
+        // every design's full distance gives them.
+        let mut rng = Rng::new(11);
+        for case in 0..300 {
+            let mut axes = vec![Axis::Scaled(1.0 + rng.below(4) as f64), Axis::Scaled(0.5)];
+            match case % 4 {
+                0 => axes.insert(0, Axis::Choice),
+                1 => axes.push(Axis::Fixed),
+                2 => axes.insert(1, Axis::Scaled(3.0)),
+                _ => {}
+            }
+            let grid = |rng: &mut Rng| rng.below(7) as f64 * 0.5;
+            let n = rng.below(150);
+            let designs: Vec<(Vec<f64>, Vec<f64>)> = (0..n)
+                .map(|_| {
+                    (
+                        axes.iter()
+                            .map(|a| if matches!(a, Axis::Choice) { rng.below(2) as f64 } else { grid(&mut rng) })
+                            .collect(),
+                        vec![],
+                    )
+                })
+                .collect();
+            let k = 1 + rng.below(12);
+            let mut warm =
+                WarmStarts { designs: vec![], axes: axes.clone(), lead: None, by_lead: vec![], fitted: vec![], k };
+            warm.lead = axes.iter().position(|a| matches!(a, Axis::Scaled(_)));
+            warm.designs = designs.clone();
+            let l = warm.lead.unwrap();
+            warm.by_lead = (0..n).collect();
+            warm.by_lead.sort_by(|&a, &b| designs[a].0[l].total_cmp(&designs[b].0[l]).then(a.cmp(&b)));
+            let x: Vec<f64> = axes
+                .iter()
+                .map(|a| {
+                    if matches!(a, Axis::Choice) {
+                        rng.below(2) as f64
+                    } else {
+                        grid(&mut rng) + 0.25 * rng.below(2) as f64
+                    }
+                })
+                .collect();
+            let mut all: Vec<(f64, usize)> = designs
+                .iter()
+                .enumerate()
+                .filter(|(_, (y, _))| {
+                    x.iter().zip(y).zip(&axes).all(|((a, b), ax)| !matches!(ax, Axis::Choice) || a == b)
+                })
+                .map(|(i, (y, _))| {
+                    let d = x.iter().zip(y).zip(&axes).fold(0.0, |d, ((a, b), ax)| match ax {
+                        Axis::Scaled(s) => d + ((a - b) / s).powi(2),
+                        _ => d,
+                    });
+                    (d, i)
+                })
+                .collect();
+            all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            all.truncate(k);
+            assert_eq!(warm.nearest(&x), all, "case {case}: x {x:?}, k {k}, designs {designs:?}");
+        }
+    }
 
     #[test]
     fn the_sorted_front_is_every_pair_tested() {
