@@ -298,9 +298,9 @@ impl DesignSpace {
 
         let diesel = if has("diesel") {
             let chain = if electric { v("generator_chain", "efficiency")? } else { 1.0 };
-            add_component(&mut bill, c, "diesel_engine", "kw", diesel_kw)?;
+            add_component(&mut bill, c, "diesel_engine", Per::Kw, diesel_kw)?;
             if electric {
-                add_component(&mut bill, c, "generator_chain", "kw", diesel_kw)?;
+                add_component(&mut bill, c, "generator_chain", Per::Kw, diesel_kw)?;
             }
             bill.capital.stack_eur += diesel_kw * v("diesel_engine", "cost_eur_per_kw")?;
             bill.capital.stack_life_h = v("diesel_engine", "life_h")?;
@@ -326,7 +326,7 @@ impl DesignSpace {
         };
         let battery = if has("battery") {
             let kwh = d.size("battery_kwh");
-            add_component(&mut bill, c, "battery", "kwh", kwh)?;
+            add_component(&mut bill, c, "battery", Per::Kwh, kwh)?;
             bill.capital.storage_eur += kwh * v("battery", "cost_eur_per_kwh")?;
             bill.capital.storage_life_years = v("battery", "life_years")?;
             let c_rate = v("battery", "max_c_rate")?;
@@ -423,8 +423,8 @@ impl DesignSpace {
         let fuel_cell = if has("fuel_cell") {
             let kw = d.size("fuel_cell_kw");
             let tank = d.size("hydrogen_tank_kg");
-            add_component(&mut bill, c, "fuel_cell", "kw", kw)?;
-            add_component(&mut bill, c, "hydrogen_tank", "kg_h2", tank)?;
+            add_component(&mut bill, c, "fuel_cell", Per::Kw, kw)?;
+            add_component(&mut bill, c, "hydrogen_tank", Per::KgH2, tank)?;
             bill.capital.stack_eur += kw * v("fuel_cell", "cost_eur_per_kw")?;
             bill.capital.stack_life_h = v("fuel_cell", "life_h")?;
             source_kw += kw;
@@ -449,7 +449,7 @@ impl DesignSpace {
             // Sized by the design where the architecture has the variable; else the fixed
             // pantograph and transformer of a battery train charging under the wire.
             let kw = d.sized("overhead_line_kw").unwrap_or(FIXED_OVERHEAD_LINE_KW);
-            add_component(&mut bill, c, "pantograph_transformer", "kw", kw)?;
+            add_component(&mut bill, c, "pantograph_transformer", Per::Kw, kw)?;
             source_kw = source_kw.max(kw);
             Some(ExternalFile {
                 enabled: true,
@@ -466,7 +466,7 @@ impl DesignSpace {
         // transformer, the line feeds the traction converters' DC link.
         let third_rail = if has("third_rail") {
             let kw = d.size("third_rail_kw");
-            add_component(&mut bill, c, "third_rail_equipment", "kw", kw)?;
+            add_component(&mut bill, c, "third_rail_equipment", Per::Kw, kw)?;
             source_kw = source_kw.max(kw);
             Some(ExternalFile {
                 enabled: true,
@@ -502,12 +502,12 @@ impl DesignSpace {
         let (efficiency, regeneration, pu_kw, dyn_force, dyn_power) = if electric {
             let eff = v("traction_motor_chain", "efficiency")?;
             let kw = (source_kw * eff).min(1600.0);
-            add_component(&mut bill, c, "traction_motor_chain", "kw", kw)?;
+            add_component(&mut bill, c, "traction_motor_chain", Per::Kw, kw)?;
             bill.pu_mass_kg = kw * v("traction_motor_chain", "mass_kg_per_kw")?;
             (eff, 0.85, kw, 150.0, kw)
         } else {
             let eff = v("hydrodynamic_transmission", "efficiency")?;
-            add_component(&mut bill, c, "hydrodynamic_transmission", "kw", diesel_kw)?;
+            add_component(&mut bill, c, "hydrodynamic_transmission", Per::Kw, diesel_kw)?;
             bill.pu_mass_kg = diesel_kw * v("hydrodynamic_transmission", "mass_kg_per_kw")?;
             (eff, 0.0, diesel_kw * eff, 100.0, 800.0)
         };
@@ -843,14 +843,29 @@ pub fn charger_sections(track: &Track) -> Vec<usize> {
     (0..s.len()).filter(|&i| i == 0 || s[i].reversal || s[i].stationary_time_s >= 300.0).collect()
 }
 
-/// Add `amount` of a catalogue component, priced and weighed per `unit` (`kw`, `kwh`, `kg_h2`).
-fn add_component(bill: &mut Bill, c: &ComponentCatalog, group: &str, unit: &str, amount: f64) -> anyhow::Result<()> {
-    add(
-        bill,
-        amount * c.value(group, &format!("mass_kg_per_{unit}"))?,
-        amount * c.value(group, &format!("volume_m3_per_{unit}"))?,
-        amount * c.value(group, &format!("cost_eur_per_{unit}"))?,
-    );
+/// What a catalogue component is priced and weighed per.
+#[derive(Clone, Copy)]
+enum Per {
+    Kw,
+    Kwh,
+    KgH2,
+}
+
+impl Per {
+    /// The catalogue's keys for mass, volume and cost per this unit.
+    fn keys(self) -> [&'static str; 3] {
+        match self {
+            Per::Kw => ["mass_kg_per_kw", "volume_m3_per_kw", "cost_eur_per_kw"],
+            Per::Kwh => ["mass_kg_per_kwh", "volume_m3_per_kwh", "cost_eur_per_kwh"],
+            Per::KgH2 => ["mass_kg_per_kg_h2", "volume_m3_per_kg_h2", "cost_eur_per_kg_h2"],
+        }
+    }
+}
+
+/// Add `amount` of a catalogue component, priced and weighed `per` its unit.
+fn add_component(bill: &mut Bill, c: &ComponentCatalog, group: &str, per: Per, amount: f64) -> anyhow::Result<()> {
+    let [mass, volume, cost] = per.keys();
+    add(bill, amount * c.value(group, mass)?, amount * c.value(group, volume)?, amount * c.value(group, cost)?);
     Ok(())
 }
 
