@@ -212,3 +212,68 @@ fn heidelberg_default_batch_is_sane() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Where a design's runs have no fixed point on a short line (the end state jumps across the
+/// start where the engine's start-stop decision flips), the inner loop judges the design on a
+/// day alternating between the two kinds of run (`alternating_share`). That day is checked
+/// here against a day actually driven: 60 runs one after another, each from where the last
+/// ended. Its mean fuel must agree to what the loop's own tolerance allows a converged
+/// design: 1 % of the storage window refilled through the engine at its best efficiency,
+/// plus 0.1 % for the fuel carried.
+#[test]
+fn an_alternating_day_burns_what_a_day_of_runs_burns() {
+    use torpa::design::{
+        catalog::{ArchitectureCatalog, ComponentCatalog},
+        config::DesignConfig,
+        framework::{Design, DesignSpace, N_SIZES},
+    };
+    let Some(data) = crate::tracks::sample_data() else { return };
+    let dir = out_dir("alternating-day");
+    let tracks = dir.join("heidelberg");
+    let o = crate::tracks::tracks(&root().join("config/regions/heidelberg.toml"), &data, &tracks);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let config = root().join("config");
+    let read = |f: &str| std::fs::read_to_string(config.join(f)).unwrap();
+    let components = ComponentCatalog::parse(&read("components.toml"), &config.join("components.toml")).unwrap();
+    let space = DesignSpace {
+        // S5 Eppingen → Heidelberg, 11.4 km, 13 stops.
+        track: ddm::read_track(&tracks.join("osm-2322480.xml")).unwrap(),
+        catalog: ArchitectureCatalog::parse(&read("architectures.toml"), "architectures.toml").unwrap(),
+        components: components.clone(),
+        config: DesignConfig::parse(&read("design.toml"), "design.toml").unwrap(),
+        network_day: false,
+        envelopes: Default::default(),
+    };
+    let arch = space.catalog.architectures.iter().position(|a| a.id == "diesel_battery").unwrap();
+    let best_efficiency = components.curves["diesel_engine"].iter().map(|p| p[1]).fold(0.0, f64::max)
+        * components.values["generator_chain"]["efficiency"];
+    let j_per_l = components.values["energy"]["diesel_lhv_kwh_per_l"] * 3.6e6;
+    let mut alternating = 0;
+    for diesel_kw in [470.0, 480.0, 500.0, 510.0, 520.0] {
+        for battery_kwh in [89.0, 103.0, 106.0, 108.0] {
+            let mut d = Design { architecture: arch, sizes: [None; N_SIZES] };
+            (d.sizes[0], d.sizes[1]) = (Some(diesel_kw), Some(battery_kwh));
+            let r = space.evaluate(&d, None);
+            let e = &r.extra;
+            if !e.alternating_share.is_finite() {
+                continue;
+            }
+            alternating += 1;
+            assert_eq!(e.converged, 1.0, "{diesel_kw} kW + {battery_kwh} kWh: {:?}", r.constraints);
+            assert!(e.alternating_share > 0.0 && e.alternating_share < 1.0);
+            let day = space.day_of_runs(&d, e, 60).unwrap();
+            let driven = day.diesel_l / day.runs as f64;
+            let allowed = 0.01 * e.storage_usable_kwh * 3.6e6 / best_efficiency / j_per_l + 0.001 * driven;
+            println!(
+                "{diesel_kw} kW + {battery_kwh} kWh: the loop's day {:.4} l a run ({:.3} of its runs rising), \
+                 60 runs driven {driven:.4} l ({} rising), allowed ±{allowed:.4} l",
+                e.diesel_l, e.alternating_share, day.rising
+            );
+            assert!((e.diesel_l - driven).abs() <= allowed, "{diesel_kw} kW + {battery_kwh} kWh");
+            // Both kinds of run happen in the day driven.
+            assert!(day.rising > 0 && day.rising < day.runs, "{day:?}");
+        }
+    }
+    assert!(alternating >= 2, "only {alternating} designs of the grid alternate: the check checks nothing");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -132,6 +132,11 @@ extras! {
     storage_refill_kwh,
     /// What that refill cost at its source: fuel at its heating value, or grid energy.
     storage_refill_source_kwh,
+    /// Where the loop's runs have no fixed point and a day alternates between a run that ends
+    /// above its start and one that ends below, the share of the day's runs of the first
+    /// kind (the two kinds in the shares that leave the storage where the day began; the
+    /// metrics are the day's); null where one run repeats.
+    alternating_share,
     /// Each storage's state where the next run of the day starts (the end of this one), as a
     /// share of its window (internal: a child's inner loop starts there).
     start_battery,
@@ -590,6 +595,34 @@ impl DesignSpace {
         Ok((vehicle, bill))
     }
 
+    /// A day of service as the inner loop's answer stands for it: `runs` runs one after
+    /// another, each starting where the last ended, from the state a design's loop converged
+    /// to (`from`: its `extra`), carrying the fuel it found. What the runs burn is their own
+    /// (no refill): a check of the loop's answer against what the day does.
+    pub fn day_of_runs(&self, d: &Design, from: &Extra, runs: usize) -> anyhow::Result<DayOfRuns> {
+        let spec = &self.catalog.architectures[d.architecture];
+        let track = self.track_for(spec, d.size("stationary_charging_kw"));
+        let fuel_kg = from.fuel_kg_per_km * self.config.service.daily_range_km;
+        let mut start: StorageStart =
+            [from.start_battery, from.start_supercapacitor, from.start_flywheel].map(|f| f.is_finite().then_some(f));
+        let opts = SimOptions { record: false, ..Default::default() };
+        let mut day = DayOfRuns { runs, start: start.iter().find_map(|s| *s), ..Default::default() };
+        for _ in 0..runs {
+            let (vehicle, bill) = self.vehicle(d, fuel_kg, &start)?;
+            let r = ddm::simulate_shared(&track, &vehicle, Strategy::MinimumTime, &opts, &self.envelopes)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let balance = ChargeBalance::of(&r, &bill, spec.attributes().plug_in);
+            day.diesel_l += r.diesel_fuel_l;
+            day.hydrogen_kg += r.hydrogen_kg;
+            if let Some((_, _, ds)) = storage_move(&balance) {
+                day.rising += usize::from(ds > 0.0);
+            }
+            start = balance.end;
+        }
+        day.end = start.iter().find_map(|s| *s);
+        Ok(day)
+    }
+
     /// The track as a design with stationary charging sees it: chargers at the origin and
     /// wherever the train reverses or stands 5 minutes or more. The turnaround before the run
     /// is not driven: a plug-in train starts the run full, and what the turnaround's charger
@@ -654,7 +687,10 @@ impl DesignSpace {
         let mut iterations = 0;
         let mut converged = false;
         let (mut change, mut gap) = (f64::INFINITY, f64::INFINITY);
-        let mut last: Option<(ddm::RunResult, Vehicle, ChargeBalance)> = None;
+        let mut last: Option<(RunFigures, Vehicle, ChargeBalance)> = None;
+        // The runs before the last, for a day that alternates between two kinds of run.
+        let mut earlier: Vec<Judged> = Vec::new();
+        let mut alternating = f64::NAN;
         let mut failure: Option<(&str, f64)> = None;
         let mut bill = None;
         while iterations < cfg.inner_loop.max_iterations {
@@ -673,15 +709,33 @@ impl DesignSpace {
                     // vehicle's mass (its effect on the fuel burnt is smaller still).
                     change = (new - guess).abs() * cfg.service.daily_range_km / vehicle.mass_kg;
                     gap = if plug_in { 0.0 } else { balance.gap };
+                    let used = guess;
                     guess = new;
                     if !plug_in {
                         start = next_start(last.as_ref().map(|l| &l.2), &balance);
                     }
-                    last = Some((r, vehicle, balance));
+                    let figures = RunFigures::of(&r);
                     if change <= cfg.inner_loop.fuel_mass_tolerance && gap <= cfg.inner_loop.charge_tolerance {
+                        last = Some((figures, vehicle, balance));
                         converged = true;
                         break;
                     }
+                    let judged = Judged { figures, balance, guess: used, mass_kg: vehicle.mass_kg };
+                    if let Some(day) = (!plug_in && b.storage.len() == 1)
+                        .then(|| alternating_day(&earlier, &judged, diesel_kg_per_l, distance_km, cfg))
+                        .flatten()
+                    {
+                        (guess, change, gap) = (day.fuel_kg_per_km, day.change, 0.0);
+                        alternating = day.rising_share;
+                        last = Some((day.figures, vehicle, day.balance));
+                        converged = true;
+                        break;
+                    }
+                    earlier.push(judged);
+                    if !plug_in && let Some((k, s)) = bracketed_start(&earlier, start) {
+                        start[k] = Some(s);
+                    }
+                    last = Some((figures, vehicle, balance));
                 }
                 Err(e) => {
                     failure = Some(failure_of(&e, &track));
@@ -707,7 +761,7 @@ impl DesignSpace {
         extra.volume_m3 = bill.volume_m3;
         extra.system_mass_kg = bill.system_mass_kg;
         extra.propulsion_kw = bill.propulsion_kw;
-        let Some((r, vehicle, balance)) = last else {
+        let Some((run, vehicle, balance)) = last else {
             let (failure, completed) = failure.unwrap_or(("configuration", 0.0));
             // A run that gets further is less infeasible: 2 − completed share ∈ [1, 2].
             g[0] = 2.0 - completed;
@@ -715,14 +769,11 @@ impl DesignSpace {
             return Ok(DesignResult { design: d.clone(), metrics: None, constraints: g, extra });
         };
         // Timetable: lateness against the track times, relative.
-        let (late, planned) = r.sections.iter().fold((0.0, 0.0), |(l, p), s| match s.track_time_s {
-            Some(tt) => (l + (s.running_time_s - tt).max(0.0), p + tt),
-            None => (l, p),
-        });
+        let (late, planned) = (run.late_s, run.planned_s);
         g[1] = if planned > 0.0 { late / planned } else { 0.0 };
         g[0] = -1.0;
-        let diesel_l = r.diesel_fuel_l + balance.refill_diesel_l;
-        let hydrogen_kg = r.hydrogen_kg + balance.refill_hydrogen_kg;
+        let diesel_l = run.diesel_l + balance.refill_diesel_l;
+        let hydrogen_kg = run.hydrogen_kg + balance.refill_hydrogen_kg;
         // Hydrogen: what a day needs against the tank.
         let tank = d.size("hydrogen_tank_kg");
         let h2_day = hydrogen_kg / distance_km * cfg.service.daily_range_km;
@@ -751,21 +802,20 @@ impl DesignSpace {
         };
         g[6] = gap - cfg.inner_loop.charge_tolerance;
         g[7] = change - cfg.inner_loop.fuel_mass_tolerance;
-        let b = &r.books;
-        let grid_j = b.external_in_j - b.external_out_j + balance.refill_grid_j;
+        let grid_j = run.external_j + balance.refill_grid_j;
         // What the storages still differ by after the refill: a surplus (end above start).
         let residual_storage_j = balance.start_j - balance.end_j - balance.refill_j;
         let consumption = Consumption {
             diesel_l_per_km: diesel_l / distance_km,
             hydrogen_kg_per_km: hydrogen_kg / distance_km,
             electricity_kwh_per_km: grid_j / 3.6e6 / distance_km,
-            energy_kwh_per_km: (b.fuel_j + balance.refill_fuel_j + grid_j + residual_storage_j) / 3.6e6 / distance_km,
+            energy_kwh_per_km: (run.fuel_j + balance.refill_fuel_j + grid_j + residual_storage_j) / 3.6e6 / distance_km,
         };
         let mut capital = bill.capital;
         if capital.storage_eur > 0.0 && balance.usable_j > 0.0 {
             // Battery life from cycles: full-equivalent cycles per year from the throughput.
             let runs_per_year = cfg.service.annual_km / distance_km;
-            let throughput_j: f64 = r.modules.iter().filter(|(k, _)| k.is_storage()).map(|(_, t)| t.absorbed_j).sum();
+            let throughput_j = run.storage_absorbed_j;
             let capacity_j = d.size("battery_kwh") * 3.6e6;
             let cycles_per_year = throughput_j * runs_per_year / capacity_j;
             let cycles = self.components.value("battery", "cycles")?;
@@ -773,7 +823,7 @@ impl DesignSpace {
                 capital.storage_life_years = capital.storage_life_years.min(cycles / cycles_per_year);
             }
         }
-        let average_speed_kmh = distance_km / (r.running_time_s() / 3600.0);
+        let average_speed_kmh = distance_km / (run.running_time_s / 3600.0);
         let m = metrics(
             &consumption,
             &capital,
@@ -790,7 +840,7 @@ impl DesignSpace {
             extra.failure_code = failure_index("not_finite");
             return Ok(DesignResult { design: d.clone(), metrics: None, constraints: g, extra });
         }
-        extra.running_time_s = r.running_time_s();
+        extra.running_time_s = run.running_time_s;
         extra.mass_t = vehicle.mass_kg / 1e3;
         extra.diesel_l = diesel_l;
         extra.hydrogen_kg = hydrogen_kg;
@@ -815,6 +865,7 @@ impl DesignSpace {
         extra.storage_min_kwh = if balance.usable_j > 0.0 { day_min_j / 3.6e6 } else { f64::NAN };
         extra.storage_refill_kwh = balance.refill_j / 3.6e6;
         extra.storage_refill_source_kwh = (balance.refill_fuel_j + balance.refill_grid_j) / 3.6e6;
+        extra.alternating_share = alternating;
         if balance.usable_j > 0.0 {
             extra.storage_run_min_kwh = balance.run_min_j / 3.6e6;
             extra.storage_floor_kwh = bill.storage.iter().map(|w| w.min_j).sum::<f64>() / 3.6e6;
@@ -912,6 +963,196 @@ struct ChargeBalance {
     /// Each storage's start and end state as a share of its window.
     start: StorageStart,
     end: StorageStart,
+}
+
+/// What [`DesignSpace::day_of_runs`] drove: the runs' fuel, summed, how many of them ended
+/// with more in the storage than they began with, and the storage's share of its window at
+/// the day's start and end (the first storage's; `None` without one).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DayOfRuns {
+    pub runs: usize,
+    pub diesel_l: f64,
+    pub hydrogen_kg: f64,
+    pub rising: usize,
+    pub start: Option<f64>,
+    pub end: Option<f64>,
+}
+
+/// What the framework reads of a run: its own fuel (before any refill), its books' fuel and
+/// grid energy, the energy its storages took in, its running time and its lateness.
+#[derive(Debug, Clone, Copy)]
+struct RunFigures {
+    diesel_l: f64,
+    hydrogen_kg: f64,
+    fuel_j: f64,
+    /// Energy from wayside supplies less what went back to them, J.
+    external_j: f64,
+    storage_absorbed_j: f64,
+    running_time_s: f64,
+    /// Time behind the track times, summed over the sections that have one, and those times.
+    late_s: f64,
+    planned_s: f64,
+}
+
+impl RunFigures {
+    fn of(r: &ddm::RunResult) -> RunFigures {
+        let (late_s, planned_s) = r.sections.iter().fold((0.0, 0.0), |(l, p), s| match s.track_time_s {
+            Some(tt) => (l + (s.running_time_s - tt).max(0.0), p + tt),
+            None => (l, p),
+        });
+        RunFigures {
+            diesel_l: r.diesel_fuel_l,
+            hydrogen_kg: r.hydrogen_kg,
+            fuel_j: r.books.fuel_j,
+            external_j: r.books.external_in_j - r.books.external_out_j,
+            storage_absorbed_j: r.modules.iter().filter(|(k, _)| k.is_storage()).map(|(_, t)| t.absorbed_j).sum(),
+            running_time_s: r.running_time_s(),
+            late_s,
+            planned_s,
+        }
+    }
+
+    /// A day of runs `a` and `b` in the shares `wa` and `1 − wa`: the energy and time their
+    /// mean, the lateness the worse of the two (each run of the day keeps its times or not).
+    fn mix(a: &RunFigures, wa: f64, b: &RunFigures) -> RunFigures {
+        let wb = 1.0 - wa;
+        let m = |x: f64, y: f64| wa * x + wb * y;
+        RunFigures {
+            diesel_l: m(a.diesel_l, b.diesel_l),
+            hydrogen_kg: m(a.hydrogen_kg, b.hydrogen_kg),
+            fuel_j: m(a.fuel_j, b.fuel_j),
+            external_j: m(a.external_j, b.external_j),
+            storage_absorbed_j: m(a.storage_absorbed_j, b.storage_absorbed_j),
+            running_time_s: m(a.running_time_s, b.running_time_s),
+            late_s: a.late_s.max(b.late_s),
+            planned_s: a.planned_s.max(b.planned_s),
+        }
+    }
+}
+
+/// A run of the inner loop that did not converge alone, kept to pair with a later one.
+struct Judged {
+    figures: RunFigures,
+    balance: ChargeBalance,
+    /// The fuel per km the run carried (the guess it was driven with), and its vehicle's mass.
+    guess: f64,
+    mass_kg: f64,
+}
+
+/// A day that alternates between two kinds of run, as one run's figures.
+struct AlternatingDay {
+    /// The share of the day's runs that end above their start.
+    rising_share: f64,
+    figures: RunFigures,
+    balance: ChargeBalance,
+    fuel_kg_per_km: f64,
+    /// The fuel criterion's figure for the day (the larger of the two runs').
+    change: f64,
+}
+
+/// The one storage (its place in [`STORAGE_KINDS`]), its start share and its change over a
+/// run (end − start), as a share of its window; `None` where the run has not exactly one
+/// storage.
+fn storage_move(b: &ChargeBalance) -> Option<(usize, f64, f64)> {
+    let mut moves =
+        b.start.iter().zip(&b.end).enumerate().filter_map(|(k, (s, e))| s.zip(*e).map(|(s, e)| (k, s, e - s)));
+    let one = moves.next()?;
+    moves.next().is_none().then_some(one)
+}
+
+/// Where the next run starts once two runs moved the one storage opposite ways, if `next`
+/// (the plain or secant step) leaves the narrowest such pair: the root of the line through
+/// the pair (false position), kept within its middle half, so that the bracket narrows by a
+/// quarter at least — where the end state jumps across the start, the secant from two runs
+/// on one side of the jump threw the start far off, and the loop never came within the
+/// tolerance of it. `None` without such a pair, or where `next` lies within it.
+fn bracketed_start(runs: &[Judged], next: StorageStart) -> Option<(usize, f64)> {
+    let moves: Vec<(usize, f64, f64)> = runs.iter().filter_map(|r| storage_move(&r.balance)).collect();
+    let mut best: Option<((f64, f64), (f64, f64))> = None;
+    for &(k, s, ds) in &moves {
+        for &(k0, s0, ds0) in &moves {
+            if k != k0 || ds <= 0.0 || ds0 >= 0.0 {
+                continue;
+            }
+            if best.is_none_or(|(p, n)| (s0 - s).abs() < (n.0 - p.0).abs()) {
+                best = Some(((s, ds), (s0, ds0)));
+            }
+        }
+    }
+    let ((sp, gp), (sn, gn)) = best?;
+    let (k, ..) = moves[0];
+    let root = sp - gp * (sn - sp) / (gn - gp);
+    let (lo, hi) = (sp.min(sn), sp.max(sn));
+    if next[k].is_some_and(|s| lo < s && s < hi) {
+        return None;
+    }
+    let quarter = 0.25 * (hi - lo);
+    Some((k, root.clamp(lo + quarter, hi - quarter)))
+}
+
+/// Where the loop's runs have no fixed point — on a short line, the end state jumps across
+/// the start where a start-stop decision of the engine flips, so that a run started a little
+/// lower ends above its start and one started a little higher ends below — a day of service
+/// alternates between the two kinds of run, in the shares that leave the storage where the
+/// day began: `wa·Δa + (1 − wa)·Δb = 0`. Such a pair is the last run and an earlier one whose
+/// storage moved the other way, started within `inner_loop.charge_tolerance` of the window
+/// of each other (the nearest, the latest of equals), each run carrying within the fuel
+/// tolerance of the day's fuel. The day is then charge-neutral: nothing is refilled, and its
+/// fuel and energy are the two runs' in those shares. (Where the end state is continuous the
+/// same pair brackets the fixed point, and the shares interpolate to it.)
+fn alternating_day(
+    earlier: &[Judged],
+    last: &Judged,
+    diesel_kg_per_l: f64,
+    distance_km: f64,
+    cfg: &DesignConfig,
+) -> Option<AlternatingDay> {
+    let (_, s, ds) = storage_move(&last.balance)?;
+    // The latest of equals: the first minimum, from the last run back.
+    let (_, other) = earlier
+        .iter()
+        .rev()
+        .filter_map(|e| {
+            let (_, s0, ds0) = storage_move(&e.balance)?;
+            (ds0 * ds < 0.0 && (s0 - s).abs() <= cfg.inner_loop.charge_tolerance).then_some(((s0 - s).abs(), e))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))?;
+    let (_, s0, ds0) = storage_move(&other.balance)?;
+    // The earlier run's share of the day.
+    let wa = ds / (ds - ds0);
+    let figures = RunFigures::mix(&other.figures, wa, &last.figures);
+    let fuel_kg_per_km = (figures.diesel_l * diesel_kg_per_l + figures.hydrogen_kg) / distance_km;
+    let change = [other, last]
+        .iter()
+        .map(|j| (fuel_kg_per_km - j.guess).abs() * cfg.service.daily_range_km / j.mass_kg)
+        .fold(0.0, f64::max);
+    if change > cfg.inner_loop.fuel_mass_tolerance {
+        return None;
+    }
+    let (a, b) = (&other.balance, &last.balance);
+    let share = wa * s0 + (1.0 - wa) * s;
+    let start_j = wa * a.start_j + (1.0 - wa) * b.start_j;
+    let mut end = b.end;
+    for (k, slot) in end.iter_mut().enumerate() {
+        *slot = b.start[k].map(|_| share);
+    }
+    let balance = ChargeBalance {
+        usable_j: b.usable_j,
+        start_j,
+        end_j: start_j,
+        run_min_j: a.run_min_j.min(b.run_min_j),
+        gap: 0.0,
+        refill_j: 0.0,
+        charge_efficiency: 1.0,
+        refill_fuel_j: 0.0,
+        refill_grid_j: 0.0,
+        refill_diesel_l: 0.0,
+        refill_hydrogen_kg: 0.0,
+        start: end,
+        end,
+    };
+    let rising_share = if ds0 > 0.0 { wa } else { 1.0 - wa };
+    Some(AlternatingDay { rising_share, figures, balance, fuel_kg_per_km, change })
 }
 
 /// The largest factor by which [`next_start`] moves a start beyond where the run ended.
@@ -1118,6 +1359,89 @@ mod tests {
             let plain = b * s1 - s1;
             assert!((s2 - (s1 + factor * plain).clamp(0.0, 1.0)).abs() < 1e-12, "slope {b}: {s2}");
         }
+    }
+
+    /// A run of the loop: its storage (the battery's place) from `start` to `end`, the diesel
+    /// it burnt, the fuel per km it carried.
+    fn judged(start: f64, end: f64, diesel_l: f64, guess: f64) -> Judged {
+        let mut balance = ChargeBalance { usable_j: 1e8, start_j: 1e8 * start, end_j: 1e8 * end, ..Default::default() };
+        (balance.start[0], balance.end[0]) = (Some(start), Some(end));
+        let figures = RunFigures {
+            diesel_l,
+            hydrogen_kg: 0.0,
+            fuel_j: diesel_l * 3.6e7,
+            external_j: 0.0,
+            storage_absorbed_j: 0.0,
+            running_time_s: 600.0,
+            late_s: if diesel_l > 10.5 { 12.0 } else { 0.0 },
+            planned_s: 600.0,
+        };
+        Judged { figures, balance, guess, mass_kg: 1e5 }
+    }
+
+    #[test]
+    fn a_day_alternating_between_two_runs_is_charge_neutral_in_their_shares() {
+        let cfg = space().config;
+        // Per km at 0.84 kg/l over 10 km: 10.6 l a run is 0.8904 kg/km.
+        let (kg_per_l, km) = (0.84, 10.0);
+        let guess = 10.6 * kg_per_l / km;
+        // Run A rises by 3 % of the window, run B, started 0.5 % higher, falls by 2 %: the day
+        // runs A 40 % of the time (0.4·3 − 0.6·2 = 0).
+        let (a, b) = (judged(0.30, 0.33, 10.0, guess), judged(0.305, 0.285, 11.0, guess));
+        let day = alternating_day(&[a], &b, kg_per_l, km, &cfg).expect("a pair");
+        assert!((day.rising_share - 0.4).abs() < 1e-12, "{}", day.rising_share);
+        assert!((day.figures.diesel_l - 10.6).abs() < 1e-12 && (day.fuel_kg_per_km - guess).abs() < 1e-12);
+        assert_eq!(day.change, 0.0);
+        // Late in one kind of run is late in the day.
+        assert_eq!(day.figures.late_s, 12.0);
+        // Nothing refilled, the storage where the day began, the next day from the mean start.
+        let bal = &day.balance;
+        assert_eq!((bal.refill_j, bal.refill_diesel_l, bal.gap), (0.0, 0.0, 0.0));
+        assert_eq!(bal.start_j, bal.end_j);
+        assert!((bal.end[0].unwrap() - (0.4 * 0.30 + 0.6 * 0.305)).abs() < 1e-12);
+        // The same pair in the other order: the same day.
+        let day2 =
+            alternating_day(&[judged(0.305, 0.285, 11.0, guess)], &judged(0.30, 0.33, 10.0, guess), kg_per_l, km, &cfg)
+                .unwrap();
+        assert!((day2.figures.diesel_l - 10.6).abs() < 1e-12 && (day2.rising_share - 0.4).abs() < 1e-12);
+        // No pair: both rising; starts 2 % of the window apart (beyond the 1 % tolerance); a
+        // day whose fuel is 0.2 % of the mass away from what the runs carried (0.1 % allowed).
+        let rising = judged(0.305, 0.31, 11.0, guess);
+        assert!(alternating_day(&[judged(0.30, 0.33, 10.0, guess)], &rising, kg_per_l, km, &cfg).is_none());
+        let far = judged(0.32, 0.30, 11.0, guess);
+        assert!(alternating_day(&[judged(0.30, 0.33, 10.0, guess)], &far, kg_per_l, km, &cfg).is_none());
+        let off = guess + 0.002 * 1e5 / cfg.service.daily_range_km;
+        assert!(
+            alternating_day(&[judged(0.30, 0.33, 10.0, off)], &judged(0.305, 0.285, 11.0, off), kg_per_l, km, &cfg)
+                .is_none()
+        );
+        // The nearest earlier run of the other kind pairs (0.303, not 0.296).
+        let day3 = alternating_day(
+            &[judged(0.296, 0.326, 10.0, guess), judged(0.303, 0.333, 10.0, guess)],
+            &b,
+            kg_per_l,
+            km,
+            &cfg,
+        )
+        .unwrap();
+        assert!((day3.balance.end[0].unwrap() - (0.4 * 0.303 + 0.6 * 0.305)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_bracketed_fixed_point_is_approached_from_within_the_bracket() {
+        let runs = [judged(0.2, 0.22, 10.0, 0.0), judged(0.3, 0.27, 10.0, 0.0), judged(0.5, 0.45, 10.0, 0.0)];
+        // The narrowest pair that moved opposite ways: 0.2 (+0.02) and 0.3 (−0.03); the line
+        // through them is zero at 0.24, within the pair's middle half.
+        let away: StorageStart = [Some(0.6), None, None];
+        let (k, s) = bracketed_start(&runs, away).unwrap();
+        assert!(k == 0 && (s - 0.24).abs() < 1e-12, "{s}");
+        // A next start within the pair stands.
+        assert!(bracketed_start(&runs, [Some(0.25), None, None]).is_none());
+        // A root near one end: held a quarter of the pair inside.
+        let lopsided = [judged(0.2, 0.201, 10.0, 0.0), judged(0.3, 0.25, 10.0, 0.0)];
+        assert!((bracketed_start(&lopsided, away).unwrap().1 - 0.225).abs() < 1e-12);
+        // No pair, no bracket.
+        assert!(bracketed_start(&runs[1..], away).is_none());
     }
 
     fn root() -> std::path::PathBuf {
