@@ -11,7 +11,7 @@
 use polars::prelude::{CompatLevel, DataFrame, KeyValueMetadata, ParquetCompression, ParquetWriter, SchemaExt};
 
 /// The version of torpa's table layouts; raised whenever a table's columns change meaning.
-pub const SCHEMA_VERSION: &str = "5";
+pub const SCHEMA_VERSION: &str = "6";
 
 /// The Parquet bytes of `df`, tagged with the table's name and [`SCHEMA_VERSION`]; zstd at
 /// its default level (3).
