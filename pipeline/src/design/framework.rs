@@ -83,8 +83,9 @@ macro_rules! extras {
 }
 
 extras! {
-    /// Fuel (diesel or hydrogen) burnt per km in the converged run, refill included: what the
-    /// train carries for a day; warm-starts a child's inner loop.
+    /// Fuel (diesel or hydrogen) burnt per km in the converged run, refill included (or in an
+    /// alternating day, which needs none): what the train carries for a day; warm-starts a
+    /// child's inner loop.
     fuel_kg_per_km,
     /// Index into the architecture catalogue (internal: the tables write the id).
     architecture_index,
@@ -122,7 +123,8 @@ extras! {
     co2_wtw_t_per_year,
     /// The usable window of all storage modules, summed.
     storage_usable_kwh,
-    /// Stored energy at the start and the end of the run the metrics come from, summed.
+    /// Stored energy at the start and the end of the run the metrics come from, summed (of
+    /// an alternating day: the day's start, for both).
     storage_start_kwh,
     storage_end_kwh,
     /// The day's deepest stored energy, summed over the storages (a plug-in train's after
