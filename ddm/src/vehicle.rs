@@ -344,7 +344,30 @@ impl Vehicle {
     }
 
     pub fn from_file(raw: VehicleFile, file: &str) -> Result<Vehicle, VehicleError> {
+        Vehicle::build(raw, file, None)
+    }
+
+    /// [`from_file`](Self::from_file) for a vehicle being sized, whose wheel power follows
+    /// from its power modules: `traction.max_power_kw` is read as the traction drive's rating,
+    /// and the vehicle's wheel power is the lower of it and what the modules reach at the
+    /// wheel ([`Architecture::reachable_wheel_power_w`]), at least 1 kW. The architecture and
+    /// its reach are worked out once, for the cap and for the vehicle.
+    pub fn from_file_within_reach(mut raw: VehicleFile, file: &str) -> Result<Vehicle, VehicleError> {
+        let architecture = Architecture::new(raw.power.clone()).map_err(|e| VehicleError {
+            file: file.into(),
+            key: format!("power.{}", e.module),
+            message: e.message,
+        })?;
+        let reachable = architecture.reachable_wheel_power_w();
+        raw.traction.max_power_kw = raw.traction.max_power_kw.min(reachable / 1e3).max(1.0);
+        Vehicle::build(raw, file, Some((architecture, reachable)))
+    }
+
+    /// `raw` checked and resolved; `known`: its power file's architecture and reach, where the
+    /// caller has them.
+    fn build(raw: VehicleFile, file: &str, known: Option<(Architecture, f64)>) -> Result<Vehicle, VehicleError> {
         let err = |key: &str, message: String| VehicleError { file: file.into(), key: key.into(), message };
+        let known_reach = known.as_ref().map(|(_, r)| *r);
         if let Some(bad) = raw.ranges().into_iter().find(|r| !r.holds()) {
             return Err(err(bad.key, bad.describe()));
         }
@@ -418,14 +441,18 @@ impl Vehicle {
             dynamic_brake_force_n: b.dynamic_max_force_kn * 1000.0,
             dynamic_brake_power_w: b.dynamic_max_power_kw * 1000.0,
             max_speed_mps: raw.performance.max_speed_kmh * KMH,
-            architecture: Architecture::new(raw.power.clone())
-                .map_err(|e| err(&format!("power.{}", e.module), e.message))?,
+            architecture: match known {
+                Some((a, _)) => a,
+                None => {
+                    Architecture::new(raw.power.clone()).map_err(|e| err(&format!("power.{}", e.module), e.message))?
+                }
+            },
             file: raw,
         };
         // `traction.max_power_kw` is the power at the wheel: the sources' powers (engine shaft,
         // wire, storage at the bus) less the auxiliaries, through the propulsion unit, must
         // reach it, else the file promises a wheel power no run can give.
-        let reachable = vehicle.reachable_wheel_power_w();
+        let reachable = known_reach.unwrap_or_else(|| vehicle.reachable_wheel_power_w());
         if vehicle.max_power_w > reachable * (1.0 + 1e-6) + 1.0 {
             return Err(err(
                 "traction.max_power_kw",

@@ -218,6 +218,16 @@ fn the_wheel_power_a_file_states_is_reachable_at_the_wheel() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("traction.max_power_kw") && e.contains("761.0 kW") && e.contains("138.0 kW"), "{e}");
+    // A vehicle being sized states its drive's rating instead: its wheel power is the lower
+    // of that and the reach (the closed form above), at least 1 kW.
+    let rated = |kw: &str| {
+        let file: ddm::vehicle::VehicleFile =
+            toml::from_str(&text.replace("max_power_kw = 761.05", &format!("max_power_kw = {kw}"))).unwrap();
+        ddm::Vehicle::from_file_within_reach(file, "vt612-rated").unwrap()
+    };
+    assert!((rated("868.0").max_power_w - closed_form).abs() < 1e-6);
+    assert_eq!(rated("700.0").max_power_w, 700e3);
+    assert_eq!(rated("0.5").max_power_w, 1e3);
     // Every vehicle of the library states a wheel power it can reach.
     for f in vehicle_files() {
         let v = ddm::Vehicle::load(&f).unwrap();

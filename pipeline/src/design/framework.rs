@@ -524,7 +524,7 @@ impl DesignSpace {
         let t = &cfg.train;
         let body = cfg.mass_model.mass(t.seats, t.cabs, t.bogies, t.tilting, bill.system_mass_kg + fuel_kg);
         let empty_kg = body.total_kg() - body.payload_kg;
-        let mut file = VehicleFile {
+        let file = VehicleFile {
             id: spec.id.clone(),
             name: spec.name.clone(),
             mass: MassFile {
@@ -588,12 +588,7 @@ impl DesignSpace {
         };
         // The wheel power is the lower of the traction drive's rating and what the sources
         // reach at the wheel once the auxiliaries they serve first are fed.
-        let reachable_kw = ddm::power::Architecture::new(file.power.clone())
-            .map_err(|e| anyhow::anyhow!("power.{}: {}", e.module, e.message))?
-            .reachable_wheel_power_w()
-            / 1e3;
-        file.traction.max_power_kw = bill.propulsion_kw.min(reachable_kw).max(1.0);
-        let vehicle = Vehicle::from_file(file, &spec.id).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let vehicle = Vehicle::from_file_within_reach(file, &spec.id).map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok((vehicle, bill))
     }
 
