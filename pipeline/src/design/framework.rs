@@ -595,9 +595,12 @@ impl DesignSpace {
     /// A day of service as the inner loop's answer stands for it: `runs` runs one after
     /// another, each starting where the last ended, from the state a design's loop converged
     /// to (`from`: its `extra`), carrying the fuel it found. What the runs burn is their own
-    /// (no refill): a check of the loop's answer against what the day does.
+    /// (no refill): a check of the loop's answer against what the day does. For a train
+    /// whose storage is recharged on board; a plug-in train's day is its chargers'
+    /// (`g_recharge`), not driven here.
     pub fn day_of_runs(&self, d: &Design, from: &Extra, runs: usize) -> anyhow::Result<DayOfRuns> {
         let spec = &self.catalog.architectures[d.architecture];
+        anyhow::ensure!(!spec.attributes().plug_in, "{}: a plug-in train's day is judged at its chargers", spec.id);
         let track = self.track_for(spec, d.size("stationary_charging_kw"));
         let fuel_kg = from.fuel_kg_per_km * self.config.service.daily_range_km;
         let mut start: StorageStart =
@@ -608,7 +611,7 @@ impl DesignSpace {
             let (vehicle, bill) = self.vehicle(d, fuel_kg, &start)?;
             let r = ddm::simulate_shared(&track, &vehicle, Strategy::MinimumTime, &opts, &self.envelopes)
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let balance = ChargeBalance::of(&r, &bill, spec.attributes().plug_in);
+            let balance = ChargeBalance::of(&r, &bill, false);
             day.diesel_l += r.diesel_fuel_l;
             day.hydrogen_kg += r.hydrogen_kg;
             if let Some((_, _, ds)) = storage_move(&balance) {
@@ -718,7 +721,7 @@ impl DesignSpace {
                         break;
                     }
                     let judged = Judged { figures, balance, guess: used, mass_kg: vehicle.mass_kg };
-                    if let Some(day) = (!plug_in && b.storage.len() == 1)
+                    if let Some(day) = (!plug_in)
                         .then(|| alternating_day(&earlier, &judged, diesel_kg_per_l, distance_km, cfg))
                         .flatten()
                     {
