@@ -293,6 +293,15 @@ impl Resistance {
     }
 }
 
+/// The power file's architecture, its error named as the vehicle file's `power.<module>`.
+fn architecture_of(raw: &VehicleFile, file: &str) -> Result<Architecture, VehicleError> {
+    Architecture::new(raw.power.clone()).map_err(|e| VehicleError {
+        file: file.into(),
+        key: format!("power.{}", e.module),
+        message: e.message,
+    })
+}
+
 /// A validated vehicle in SI units.
 #[derive(Debug, Clone)]
 pub struct Vehicle {
@@ -353,11 +362,7 @@ impl Vehicle {
     /// wheel ([`Architecture::reachable_wheel_power_w`]), at least 1 kW. The architecture and
     /// its reach are worked out once, for the cap and for the vehicle.
     pub fn from_file_within_reach(mut raw: VehicleFile, file: &str) -> Result<Vehicle, VehicleError> {
-        let architecture = Architecture::new(raw.power.clone()).map_err(|e| VehicleError {
-            file: file.into(),
-            key: format!("power.{}", e.module),
-            message: e.message,
-        })?;
+        let architecture = architecture_of(&raw, file)?;
         let reachable = architecture.reachable_wheel_power_w();
         raw.traction.max_power_kw = raw.traction.max_power_kw.min(reachable / 1e3).max(1.0);
         Vehicle::build(raw, file, Some((architecture, reachable)))
@@ -443,9 +448,7 @@ impl Vehicle {
             max_speed_mps: raw.performance.max_speed_kmh * KMH,
             architecture: match known {
                 Some((a, _)) => a,
-                None => {
-                    Architecture::new(raw.power.clone()).map_err(|e| err(&format!("power.{}", e.module), e.message))?
-                }
+                None => architecture_of(&raw, file)?,
             },
             file: raw,
         };

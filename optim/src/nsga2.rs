@@ -356,16 +356,24 @@ struct WarmStarts {
     designs: Vec<(Vec<f64>, Vec<f64>)>,
     /// Per variable, how it enters the distance.
     axes: Vec<Axis>,
-    /// The first variable that varies (`Scaled`), and the designs in the order of its value
-    /// (index order among equals): the search starts at a child's value and goes outwards,
-    /// and stops on a side where that variable's term alone exceeds the k-th nearest's
-    /// distance. `None` where no variable varies.
-    lead: Option<usize>,
+    /// The first variable that varies (`Scaled`) with its scale, and the designs in the
+    /// order of its value (index order among equals): the search starts at a child's value
+    /// and goes outwards, and stops on a side where that variable's term alone exceeds the
+    /// k-th nearest's distance. `None` where no variable varies.
+    lead: Option<(usize, f64)>,
     by_lead: Vec<usize>,
     fitted: Vec<usize>,
     /// How many nearest designs a child's start is taken from: 1, or 3(d + 1) to fit a plane
     /// in the d variables that vary.
     k: usize,
+}
+
+/// The first variable that varies, and its scale.
+fn lead_of(axes: &[Axis]) -> Option<(usize, f64)> {
+    axes.iter().enumerate().find_map(|(i, a)| match *a {
+        Axis::Scaled(s) => Some((i, s)),
+        Axis::Choice | Axis::Fixed => None,
+    })
 }
 
 /// How a variable enters the warm starts' distance.
@@ -392,14 +400,18 @@ impl WarmStarts {
         let fitted = problem.warm_fitted();
         let varying = axes.iter().filter(|a| matches!(a, Axis::Scaled(_))).count();
         let k = if fitted.is_empty() { 1 } else { 3 * (varying + 1) };
-        let lead = axes.iter().position(|a| matches!(a, Axis::Scaled(_)));
-        WarmStarts { designs: Vec::new(), axes, lead, by_lead: Vec::new(), fitted, k }
+        WarmStarts { designs: Vec::new(), lead: lead_of(&axes), axes, by_lead: Vec::new(), fitted, k }
     }
 
     fn add<P: Problem>(&mut self, problem: &P, evaluated: &[Individual]) {
         let accepted = evaluated.iter().filter(|i| problem.warm_starts(&i.eval.extra));
         self.designs.extend(accepted.map(|i| (i.x.clone(), i.eval.extra.clone())));
-        if let Some(l) = self.lead {
+        self.order_by_lead();
+    }
+
+    /// `by_lead` for the designs as they are now.
+    fn order_by_lead(&mut self) {
+        if let Some((l, _)) = self.lead {
             let designs = &self.designs;
             self.by_lead = (0..designs.len()).collect();
             self.by_lead.sort_by(|&a, &b| designs[a].0[l].total_cmp(&designs[b].0[l]).then(a.cmp(&b)));
@@ -442,7 +454,7 @@ impl WarmStarts {
     /// grows monotonically away from `x`'s value, so neither can any beyond it.)
     fn nearest(&self, x: &[f64]) -> Vec<(f64, usize)> {
         let mut near: Vec<(f64, usize)> = Vec::with_capacity(self.k + 1);
-        let (Some(l), Axis::Scaled(s)) = (self.lead, self.lead.map_or(Axis::Fixed, |l| self.axes[l])) else {
+        let Some((l, s)) = self.lead else {
             for index in 0..self.designs.len() {
                 self.consider(x, index, &mut near);
             }
@@ -742,7 +754,7 @@ fn survive(mut all: Vec<Individual>, n: usize) -> Vec<Individual> {
 
 #[cfg(test)]
 mod tests {
-    use super::{Axis, WarmStarts, dominates, local_linear_weights, non_dominated};
+    use super::{Axis, WarmStarts, dominates, lead_of, local_linear_weights, non_dominated};
     use crate::rng::Rng;
 
     #[test]
@@ -772,13 +784,15 @@ mod tests {
                 })
                 .collect();
             let k = 1 + rng.below(12);
-            let mut warm =
-                WarmStarts { designs: vec![], axes: axes.clone(), lead: None, by_lead: vec![], fitted: vec![], k };
-            warm.lead = axes.iter().position(|a| matches!(a, Axis::Scaled(_)));
-            warm.designs = designs.clone();
-            let l = warm.lead.unwrap();
-            warm.by_lead = (0..n).collect();
-            warm.by_lead.sort_by(|&a, &b| designs[a].0[l].total_cmp(&designs[b].0[l]).then(a.cmp(&b)));
+            let mut warm = WarmStarts {
+                designs: designs.clone(),
+                lead: lead_of(&axes),
+                axes: axes.clone(),
+                by_lead: vec![],
+                fitted: vec![],
+                k,
+            };
+            warm.order_by_lead();
             let x: Vec<f64> = axes
                 .iter()
                 .map(|a| {

@@ -606,7 +606,7 @@ impl DesignSpace {
         let mut start: StorageStart =
             [from.start_battery, from.start_supercapacitor, from.start_flywheel].map(|f| f.is_finite().then_some(f));
         let opts = SimOptions { record: false, ..Default::default() };
-        let mut day = DayOfRuns { runs, start: start.iter().find_map(|s| *s), ..Default::default() };
+        let mut day = DayOfRuns { runs, ..Default::default() };
         for _ in 0..runs {
             let (vehicle, bill) = self.vehicle(d, fuel_kg, &start)?;
             let r = ddm::simulate_shared(&track, &vehicle, Strategy::MinimumTime, &opts, &self.envelopes)
@@ -619,7 +619,6 @@ impl DesignSpace {
             }
             start = balance.end;
         }
-        day.end = start.iter().find_map(|s| *s);
         Ok(day)
     }
 
@@ -711,9 +710,6 @@ impl DesignSpace {
                     gap = if plug_in { 0.0 } else { balance.gap };
                     let used = guess;
                     guess = new;
-                    if !plug_in {
-                        start = next_start(last.as_ref().map(|l| &l.2), &balance);
-                    }
                     let figures = RunFigures::of(&r);
                     if change <= cfg.inner_loop.fuel_mass_tolerance && gap <= cfg.inner_loop.charge_tolerance {
                         last = Some((figures, vehicle, balance));
@@ -732,8 +728,8 @@ impl DesignSpace {
                         break;
                     }
                     earlier.push(judged);
-                    if !plug_in && let Some((k, s)) = bracketed_start(&earlier, start) {
-                        start[k] = Some(s);
+                    if !plug_in {
+                        start = next_run_start(&earlier);
                     }
                     last = Some((figures, vehicle, balance));
                 }
@@ -965,17 +961,14 @@ struct ChargeBalance {
     end: StorageStart,
 }
 
-/// What [`DesignSpace::day_of_runs`] drove: the runs' fuel, summed, how many of them ended
-/// with more in the storage than they began with, and the storage's share of its window at
-/// the day's start and end (the first storage's; `None` without one).
+/// What [`DesignSpace::day_of_runs`] drove: the runs' fuel, summed, and how many of them
+/// ended with more in the storage than they began with.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DayOfRuns {
     pub runs: usize,
     pub diesel_l: f64,
     pub hydrogen_kg: f64,
     pub rising: usize,
-    pub start: Option<f64>,
-    pub end: Option<f64>,
 }
 
 /// What the framework reads of a run: its own fuel (before any refill), its books' fuel and
@@ -1109,15 +1102,14 @@ fn alternating_day(
 ) -> Option<AlternatingDay> {
     let (_, s, ds) = storage_move(&last.balance)?;
     // The latest of equals: the first minimum, from the last run back.
-    let (_, other) = earlier
+    let (other, s0, ds0) = earlier
         .iter()
         .rev()
         .filter_map(|e| {
             let (_, s0, ds0) = storage_move(&e.balance)?;
-            (ds0 * ds < 0.0 && (s0 - s).abs() <= cfg.inner_loop.charge_tolerance).then_some(((s0 - s).abs(), e))
+            (ds0 * ds < 0.0 && (s0 - s).abs() <= cfg.inner_loop.charge_tolerance).then_some((e, s0, ds0))
         })
-        .min_by(|a, b| a.0.total_cmp(&b.0))?;
-    let (_, s0, ds0) = storage_move(&other.balance)?;
+        .min_by(|a, b| (a.1 - s).abs().total_cmp(&(b.1 - s).abs()))?;
     // The earlier run's share of the day.
     let wa = ds / (ds - ds0);
     let figures = RunFigures::mix(&other.figures, wa, &last.figures);
@@ -1132,10 +1124,7 @@ fn alternating_day(
     let (a, b) = (&other.balance, &last.balance);
     let share = wa * s0 + (1.0 - wa) * s;
     let start_j = wa * a.start_j + (1.0 - wa) * b.start_j;
-    let mut end = b.end;
-    for (k, slot) in end.iter_mut().enumerate() {
-        *slot = b.start[k].map(|_| share);
-    }
+    let end = b.start.map(|k| k.map(|_| share));
     let balance = ChargeBalance {
         usable_j: b.usable_j,
         start_j,
@@ -1153,6 +1142,18 @@ fn alternating_day(
     };
     let rising_share = if ds0 > 0.0 { wa } else { 1.0 - wa };
     Some(AlternatingDay { rising_share, figures, balance, fuel_kg_per_km, change })
+}
+
+/// Where the loop's next run starts after `runs` (in order, the last the one just driven):
+/// the secant's step from the last two ([`next_start`]), or, where that leaves the narrowest
+/// pair of runs that moved the storage opposite ways, within that pair ([`bracketed_start`]).
+fn next_run_start(runs: &[Judged]) -> StorageStart {
+    let Some((this, before)) = runs.split_last() else { return [None; 3] };
+    let mut next = next_start(before.last().map(|j| &j.balance), &this.balance);
+    if let Some((k, s)) = bracketed_start(runs, next) {
+        next[k] = Some(s);
+    }
+    next
 }
 
 /// The largest factor by which [`next_start`] moves a start beyond where the run ended.
