@@ -212,6 +212,9 @@ impl PowerModule for Battery {
     fn soc(&self) -> Option<f64> {
         Some(self.state.soc)
     }
+    fn soc_scale_j(&self) -> f64 {
+        self.capacity_j
+    }
     super::module_plumbing!(mass, volume);
 }
 

@@ -98,5 +98,8 @@ impl PowerModule for Flywheel {
         let w = self.state.speed_rad_s;
         Some(((w * w - self.w_min * self.w_min) / (self.w_max * self.w_max - self.w_min * self.w_min)).clamp(0.0, 1.0))
     }
+    fn soc_scale_j(&self) -> f64 {
+        0.5 * self.inertia * (self.w_max * self.w_max - self.w_min * self.w_min)
+    }
     super::module_plumbing!(mass, volume);
 }

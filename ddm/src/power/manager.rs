@@ -567,10 +567,7 @@ impl EnergyManager {
         }
         // What the split's primary request turned on in the last step.
         let (rem, uncovered) = (last.rem_w, last.uncovered_w);
-        let capacity = match self.buffer() {
-            Some(m) if soc > 1e-9 => m.stored_j() / soc,
-            _ => 0.0,
-        };
+        let capacity = self.buffer().map_or(0.0, |m| m.soc_scale_j());
         let mut soc_at = |threshold: f64| horizon = horizon.min(until(soc, soc_rate, threshold));
         match self.strategy {
             StrategyName::PrimaryOnly => {}
@@ -752,13 +749,9 @@ impl EnergyManager {
         }
 
         // 2. The primary sources, by strategy. The buffer (the first storage): its SOC and
-        // the capacity it stands for.
+        // the energy a whole unit of that SOC stands for.
         let (soc, capacity) = match self.buffer() {
-            Some(m) => {
-                let soc = m.soc();
-                let s = soc.unwrap_or(0.0);
-                (soc, if s > 1e-9 { m.stored_j() / s } else { 0.0 })
-            }
+            Some(m) => (m.soc(), m.soc_scale_j()),
             None => (None, 0.0),
         };
         self.last.soc = soc.unwrap_or(0.0);

@@ -260,6 +260,12 @@ pub trait PowerModule: Send + Sync + std::fmt::Debug {
     fn soc(&self) -> Option<f64> {
         None
     }
+    /// The energy one whole unit of [`soc`](Self::soc) stands for, J (storages): a battery's
+    /// capacity; a supercapacitor's or flywheel's window from its lower to its upper limit
+    /// (their SOC counts within it, their stored energy also below it).
+    fn soc_scale_j(&self) -> f64 {
+        0.0
+    }
     fn mass_kg(&self) -> f64;
     fn volume_m3(&self) -> f64;
     /// Append the current state to the history, as the time series' values.

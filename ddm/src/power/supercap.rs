@@ -138,5 +138,8 @@ impl PowerModule for Supercapacitor {
         let v = self.state.voltage_v;
         Some(((v * v - self.v_min2) / self.window_v2).clamp(0.0, 1.0))
     }
+    fn soc_scale_j(&self) -> f64 {
+        0.5 * self.capacitance_f * self.window_v2
+    }
     super::module_plumbing!(mass, volume);
 }

@@ -377,3 +377,30 @@ fn merged_steady_steps_switch_the_sources_when_single_steps_do() {
     assert!(merged_steps * 3 < single_steps, "{merged_steps} merged steps against {single_steps}");
     assert!(switched >= 10, "the sources switched {switched} times");
 }
+
+#[test]
+fn a_charge_sustaining_engine_recharges_the_buffer_in_proportion_to_its_window() {
+    // The request is p = demand + (target − SOC)·E/τ, with E the energy a whole unit of SOC
+    // stands for: a supercapacitor's window ½·C·(V_max² − V_min²). Its stored energy counts
+    // also below V_min, so stored/SOC is not E (at SOC 0 it is nothing: an empty buffer was
+    // never recharged). The engine neither stops nor runs at its limit here, so the buffer
+    // takes exactly the rest.
+    let text = std::fs::read_to_string(root().join("config/vehicles/vt642-supercap.toml")).unwrap();
+    let (c, v_max, v_min, target, tau) = (52.0, 750.0f64, 375.0f64, 0.4, 60.0);
+    for (v0, soc) in [(375.0f64, 0.0), (600.0, (600.0f64.powi(2) - v_min * v_min) / (v_max * v_max - v_min * v_min))] {
+        // (The wheel rated below what the engine alone reaches, as the empty buffer adds nothing.)
+        let text = text
+            .replace("voltage_initial_v = 600.0", &format!("voltage_initial_v = {v0:.1}"))
+            .replace("\nmax_power_kw = 520", "\nmax_power_kw = 380");
+        let vehicle = ddm::Vehicle::from_toml(&text, "vt642-supercap").unwrap();
+        let mut em = vehicle.architecture.build().unwrap();
+        em.record_all();
+        let ctx = StepContext { dt_s: 1.0, v_mps: 20.0, ..Default::default() };
+        em.traction_limit_w(&ctx);
+        em.step(0.0, 0.0, f64::INFINITY, &ctx, true);
+        let columns = em.take_history();
+        let bus_w = 1e3 * columns.iter().find(|c| c.name == "supercapacitor_power_kw").unwrap().values[1];
+        let expected = -(target - soc) * 0.5 * c * (v_max * v_max - v_min * v_min) / tau;
+        assert!((bus_w - expected).abs() < 1e-9 * expected.abs(), "at {v0} V: the buffer takes {bus_w} W, expected {expected} W");
+    }
+}
