@@ -196,6 +196,10 @@ pub struct Steady {
 /// (2 km on the default grid; looked again from there).
 const LEVEL_LOOK_NODES: usize = 1024;
 
+/// The nearest share of a step at which an event ends it ([`Adc::on_level`],
+/// [`Adc::meets_falling`]): nearer, the step goes on across it.
+const EVENT_NEAREST: f64 = 1e-3;
+
 impl Steady {
     /// The kept step's power at the wheel, traction and braking, W (as the drive loop works
     /// it out from the step's forces and mean speed).
@@ -291,9 +295,10 @@ impl Adc<'_> {
     }
 
     /// One step of nominal length `dt` from `(s0, v0)`; `power_w` is the traction power the
-    /// energy system can feed at the wheel this step.
+    /// energy system can feed at the wheel this step. An event within the step (a level limit
+    /// ends, a braking curve is met) ends it there, as does the station point.
     pub fn step(&self, s0: f64, v0: f64, dt: f64, power_w: f64, phase: &mut DriverPhase) -> Step {
-        self.step_noting(s0, v0, dt, power_w, phase, None)
+        self.step_noting(s0, v0, dt, power_w, phase, None, true)
     }
 
     /// [`step`](Self::step), repeating the kept step of a steady cruise where it holds and
@@ -307,6 +312,37 @@ impl Adc<'_> {
         phase: &mut DriverPhase,
         steady: &mut Steady,
     ) -> Step {
+        self.step_steady_with(s0, v0, dt, power_w, phase, steady, true)
+    }
+
+    /// [`step_steady`](Self::step_steady) without events: the step takes all of `dt` (but where
+    /// it stops on the station point). For a step whose length an event set, taken again at
+    /// the power the power systems can feed in that shorter time: it must not end shorter
+    /// still (where the envelope is not straight, the meeting found from a shorter look moves).
+    pub fn step_steady_whole(
+        &self,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        power_w: f64,
+        phase: &mut DriverPhase,
+        steady: &mut Steady,
+    ) -> Step {
+        self.step_steady_with(s0, v0, dt, power_w, phase, steady, false)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn step_steady_with(
+        &self,
+        s0: f64,
+        v0: f64,
+        dt: f64,
+        power_w: f64,
+        phase: &mut DriverPhase,
+        steady: &mut Steady,
+        events: bool,
+    ) -> Step {
         if let Some(kept) = steady.kept
             && self.repeats(steady, s0, v0, dt, power_w, phase)
         {
@@ -314,7 +350,7 @@ impl Adc<'_> {
             let s1 = (s0 + 0.5 * (v0 + v0) * dt).min(self.profile.length_m);
             return Step { s1, ..kept };
         }
-        self.step_noting(s0, v0, dt, power_w, phase, Some(steady))
+        self.step_noting(s0, v0, dt, power_w, phase, Some(steady), events)
     }
 
     /// Whether the step from `(s0, v0)` with this step length, power and phase is the kept one.
@@ -389,9 +425,51 @@ impl Adc<'_> {
         Some(Step { dt_s: dt_n, s1, ..kept })
     }
 
+    /// The time at which the free step from `(s0, v0)`, at its first-order acceleration `a0`
+    /// to its predicted end `sp`, meets the envelope where that falls over the step (a
+    /// braking curve): where the train's v² (rising by 2·a0 a metre) meets the chord of the
+    /// envelope's v² from `s0` to `sp` (exact on a braking curve of one deceleration). `None`
+    /// where the envelope does not fall, the train is not below it at `s0`, or the meeting
+    /// is not within the step after its first thousandth (see [`EVENT_NEAREST`]). Not asked
+    /// under strategy 3: its phases (coast from a speed, cruise at another) follow speeds of
+    /// their own, where its steps end as they did before the events (its running time as a
+    /// function of v_cruise kept as continuous across a restriction's speed as it was).
+    #[inline]
+    fn meets_falling(&self, s0: f64, v0: f64, dt: f64, a0: f64, sp: f64) -> Option<f64> {
+        let (e0, e1) = (self.envelope.v2_at(s0), self.envelope.v2_at(sp));
+        let span = sp - s0;
+        let gap = e0 - v0 * v0;
+        if !(span > 0.0 && e1 < e0 && gap > 0.0) {
+            return None;
+        }
+        let closing = 2.0 * a0 - (e1 - e0) / span;
+        let d = gap / closing;
+        let v1 = (v0 * v0 + 2.0 * a0 * d).max(0.0).sqrt();
+        let tau = 2.0 * d / (v0 + v1);
+        (closing > 0.0 && tau > EVENT_NEAREST * dt && tau < dt).then_some(tau)
+    }
+
+    /// Where the train holds the level envelope at `(s0, v0)` (its speed is the envelope's,
+    /// which stays so past `s0`): the time it may cruise, `dt` or less where the level ends
+    /// within the step. `None` elsewhere, where the level ends within the step's first
+    /// thousandth (so close, a step across the end errs by at most that share of it), and under
+    /// strategy 3 (see [`Adc::meets_falling`]).
+    #[inline]
+    fn on_level(&self, s0: f64, v0: f64, dt: f64) -> Option<f64> {
+        if self.params.cruise_mps.is_finite() || v0 <= 0.0 || !self.envelope.holds(s0, v0) {
+            return None;
+        }
+        let span = v0 * dt;
+        match self.envelope.level_ends_within(s0, span) {
+            None => (self.envelope.level_until(s0, 1) > s0).then_some(dt),
+            Some(end) => (end - s0 >= EVENT_NEAREST * span).then(|| (end - s0) / v0),
+        }
+    }
+
     /// [`step`](Self::step), keeping the step in `steady` (when given) where it is one of a
-    /// steady cruise.
+    /// steady cruise; `events`: whether an event may end the step early.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn step_noting(
         &self,
         s0: f64,
@@ -400,6 +478,7 @@ impl Adc<'_> {
         power_w: f64,
         phase: &mut DriverPhase,
         steady: Option<&mut Steady>,
+        events: bool,
     ) -> Step {
         let mr = self.vehicle.inertial_mass_kg();
         let len = self.profile.length_m;
@@ -412,20 +491,27 @@ impl Adc<'_> {
         let within =
             |s: f64, v: f64, phase: &DriverPhase| (!phase.cruising || v <= cruise) && self.envelope.allows(s, v);
 
+        // A free step's end, as it ends the step.
+        let free_end = |phase: &mut DriverPhase, dt: f64, s1: f64, v1: f64, forces: Forces| {
+            let state = if phase.coasting { DrivingState::Coast } else { DrivingState::Accelerate };
+            // Strategy 3: coast once the cruise speed is passed on the way up.
+            if phase.coasting && v1 <= cruise {
+                phase.coasting = false;
+                phase.cruising = true;
+            }
+            Step { dt_s: dt, s1, v1, forces, state, arrived: false }
+        };
+
+        // On a level envelope at its speed, the train does not speed up before the level ends.
+        let level = self.on_level(s0, v0, dt);
         // Free step: max effort, or coasting.
         let (f0, a0, vp, sp) = self.predict(s0, v0, dt, power_w, phase.coasting);
         // Where even the first-order prediction overshoots the target, the step follows the
         // envelope below (which still caps the force at max effort): skip the second stage.
-        if within(sp, vp, phase) && sp < len {
+        if within(sp, vp, phase) && sp < len && (level.is_none() || vp <= v0) {
             let (s1, v1, mean) = self.correct(s0, v0, dt, power_w, phase.coasting, &f0, vp, sp);
             if within(s1, v1, phase) && s1 < len {
-                let state = if phase.coasting { DrivingState::Coast } else { DrivingState::Accelerate };
-                // Strategy 3: coast once the cruise speed is passed on the way up.
-                if phase.coasting && v1 <= cruise {
-                    phase.coasting = false;
-                    phase.cruising = true;
-                }
-                return Step { dt_s: dt, s1, v1, forces: mean, state, arrived: false };
+                return free_end(phase, dt, s1, v1, mean);
             }
         }
 
@@ -472,6 +558,27 @@ impl Adc<'_> {
             let forces = split_force(net + r.resistance_n(), r);
             return Step { dt_s: dt_stop, s1: len, v1: 0.0, forces, state: DrivingState::Brake, arrived: true };
         }
+
+        // An event ends the step: where the free step runs into a braking curve, the step
+        // ends where it meets the curve, and the next one brakes from there. A step across the
+        // point netted the free step's traction against the curve's braking.
+        if events
+            && !cruise.is_finite()
+            && let Some(tau) = self.meets_falling(s0, v0, dt, a0, sp)
+        {
+            let (f0, _, vp, sp) = self.predict(s0, v0, tau, power_w, phase.coasting);
+            let (s1, v1, mean) = self.correct(s0, v0, tau, power_w, phase.coasting, &f0, vp, sp);
+            if s1 < len {
+                return free_end(phase, tau, s1, v1, mean);
+            }
+        }
+
+        // An event ends the step: where the level envelope the train holds ends within the
+        // step (a braking curve begins, or a restriction ends), the step holds the speed to that
+        // point and ends there, and the next one brakes, or accelerates, from it. A step across
+        // the point netted the cruise's traction against the curve's braking over all its
+        // length: an error of the order of the step in both energies.
+        let dt = if events { level.unwrap_or(dt) } else { dt };
 
         // Follow the envelope: v1 = target(s1), s1 = s0 + (v0 + v1)/2·dt, by fixed point.
         let mut v1 = target(s0 + v0 * dt, phase).min(v0 + 2.0);

@@ -360,6 +360,25 @@ impl Envelope {
         }
     }
 
+    /// Whether `v` is the envelope's speed at `s`, to 1e-9 of it (compared as squares: no root).
+    #[inline]
+    pub fn holds(&self, s: f64, v: f64) -> bool {
+        let (i, f) = self.locate(s);
+        let x = (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0);
+        (v * v - x).abs() <= 2e-9 * x
+    }
+
+    /// Where the envelope, level at `s`, stops being level within `span` metres ahead: the
+    /// end as [`level_until`](Self::level_until) gives it, where it lies after `s` and before
+    /// `s + span`; `None` where the envelope is level over the whole span (or not at `s`).
+    pub fn level_ends_within(&self, s: f64, span: f64) -> Option<f64> {
+        // Two nodes more than the span covers: a look that ends at its last node without a
+        // change returns a point beyond the span.
+        let nodes = (span / self.ds).ceil().min(1e9) as usize + 2;
+        let end = self.level_until(s, nodes);
+        (end > s && end < s + span).then_some(end)
+    }
+
     #[inline]
     fn locate(&self, s: f64) -> (usize, f64) {
         let x = (s / self.ds).max(0.0);
@@ -372,8 +391,14 @@ impl Envelope {
     /// Highest permitted speed with the head at `s`.
     #[inline]
     pub fn speed_at(&self, s: f64) -> f64 {
+        self.v2_at(s).sqrt()
+    }
+
+    /// The square of [`speed_at`](Self::speed_at), m²/s² (no root taken).
+    #[inline]
+    pub fn v2_at(&self, s: f64) -> f64 {
         let (i, f) = self.locate(s);
-        (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0).sqrt()
+        (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0)
     }
 
     /// Whether speed `v` is within the envelope at `s`: `v <= speed_at(s)`, bit for bit, the

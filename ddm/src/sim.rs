@@ -553,13 +553,30 @@ impl Run<'_> {
             // The driver's step written straight into `step` where none merged: moved through
             // a tuple, it cost the runs of trains with a storage 5 % of their time (its fields,
             // just stored one by one, read back wide).
-            let power = match merged {
+            let mut power = match merged {
                 Some((_, power)) => power,
                 None => em.traction_limit_w(&ctx),
             };
             let step = match merged {
                 Some((step, _)) => step,
-                None => adc.step_steady(s, v, dt, power, &mut phase, &mut steady),
+                None => {
+                    let before = phase;
+                    let first = adc.step_steady(s, v, dt, power, &mut phase, &mut steady);
+                    // An event ended the step early: the power systems' limits are those of the
+                    // shorter time (a fuel cell ramps less in it). Where they are lower, the
+                    // step is taken again at them, all of that time.
+                    let shorter = if first.dt_s < dt && !first.arrived {
+                        em.traction_limit_w(&StepContext { dt_s: first.dt_s, ..ctx })
+                    } else {
+                        power
+                    };
+                    if shorter < power {
+                        (power, phase) = (shorter, before);
+                        adc.step_steady_whole(s, v, first.dt_s, power, &mut phase, &mut steady)
+                    } else {
+                        first
+                    }
+                }
             };
             if step.v1 <= 0.0 && !step.arrived && v <= 0.0 {
                 // Nothing to drive with is not a stall: the power system feeds nothing here.

@@ -353,6 +353,30 @@ fn fails_with(o: &std::process::Output, out: &Path, expect: &[&str]) {
     assert!(!out.exists(), "{} left behind", out.display());
 }
 
+/// Every library train that carries its own energy drives every heidelberg line at the
+/// default step. Where an event ends a step early, the power systems feed it what they can in
+/// that shorter time (a fuel cell ramps less in it): fed what a whole step allows, the
+/// Mireo Plus H fell short on six of the ten lines.
+#[test]
+fn every_self_sufficient_train_drives_every_heidelberg_line() {
+    let Some(data) = sample_data() else { return };
+    let out = out_dir("tracks-heidelberg-drive");
+    let o = tracks(&root().join("config/regions/heidelberg.toml"), &data, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let files = xml_files(&out);
+    assert!(files.len() >= 8, "{} tracks", files.len());
+    let opts = ddm::SimOptions { record: false, ..Default::default() };
+    for name in ["mireo-plus-h", "vt612-hybrid", "vt642-supercap", "flirt-akku", "vt612", "br218-n-wagen"] {
+        let v = ddm::Vehicle::load(&root().join("config/vehicles").join(format!("{name}.toml"))).unwrap();
+        for f in &files {
+            let t = ddm::read_track(f).unwrap();
+            if let Err(e) = ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &opts) {
+                panic!("{name} on {}: {e}", f.display());
+            }
+        }
+    }
+}
+
 #[test]
 fn broken_sources_fail_naming_the_source_and_the_stage() {
     let Some(data) = sample_data() else { return };

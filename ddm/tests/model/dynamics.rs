@@ -87,6 +87,57 @@ fn halving_the_time_step_changes_time_and_energy_by_less_than_half_a_percent() {
     assert!(rel(coarse.books.wheel_brake_j, fine.books.wheel_brake_j) < 0.005);
 }
 
+/// The grid the runs' envelopes are drawn on, m (`SimOptions::grid_m`'s default): where a
+/// braking curve starts is known to within it.
+const GRID_M: f64 = 2.0;
+
+#[test]
+fn a_cruise_ends_where_the_braking_curve_begins() {
+    // Level, a constant resistance A, a limit of 30 m/s held until the braking curve of the
+    // service deceleration b to the stop: the traction's work is the kinetic energy plus A over
+    // the distance before braking, ½·M·ρ·v² + A·(L − v²/2b) — to within A over one grid cell
+    // where the curve starts between two nodes, and over a thousandth of a step where the start
+    // falls within a step's first thousandth (no event so near). A 2 s step across the curve's start netted
+    // the cruise's traction against the braking: short by up to A·v·dt (60 times the cell).
+    // Eleven lengths, so that the curve's start falls everywhere within a step.
+    let (a, v, b) = (5000.0, 30.0, 0.5);
+    let vehicle = test_vehicle((a, 0.0, 0.0), 100.0, 1.0e6, "");
+    for k in 0..11 {
+        let length = 6000.0 + 5.3 * k as f64;
+        let r = run(&track(vec![vec![sub(length, 0.0, v * 3.6)]]), &vehicle, Strategy::MinimumTime, 2.0);
+        let expected = 0.5 * vehicle.inertial_mass_kg() * v * v + a * (length - v * v / (2.0 * b));
+        let traction = r.books.wheel_traction_j;
+        let within = a * (GRID_M + 1e-3 * v * 2.0);
+        assert!(
+            (traction - expected).abs() <= within,
+            "{length} m: traction {traction} J, closed form {expected} J (±{within} J)"
+        );
+    }
+}
+
+#[test]
+fn accelerating_into_a_braking_curve_the_traction_ends_where_they_meet() {
+    // Too short a section to reach the limit: max effort F against a constant resistance A
+    // (a = (F − A)/(M·ρ), v² = 2·a·s) until the braking curve (v² = 2·b·(L − s)); they meet
+    // at s* = b·L/(a + b), and the traction's work is F·s*, to within F over one grid cell.
+    // A 2 s step across the meeting netted max effort against the braking (up to F·v·dt).
+    let (a_n, f_n, b) = (5000.0, 100e3, 0.5);
+    let vehicle = test_vehicle((a_n, 0.0, 0.0), f_n / 1e3, 1.0e6, "");
+    let a = (f_n - a_n) / vehicle.inertial_mass_kg();
+    for k in 0..11 {
+        let length = 1200.0 + 7.1 * k as f64;
+        let r = run(&track(vec![vec![sub(length, 0.0, 200.0)]]), &vehicle, Strategy::MinimumTime, 2.0);
+        let meet = b * length / (a + b);
+        let expected = f_n * meet;
+        let traction = r.books.wheel_traction_j;
+        assert!(
+            (traction - expected).abs() <= f_n * GRID_M,
+            "{length} m: traction {traction} J, closed form {expected} J (meeting at {meet:.1} m, ±{} J)",
+            f_n * GRID_M
+        );
+    }
+}
+
 #[test]
 fn curve_resistance_follows_roeckl_over_the_train_length() {
     let v = test_vehicle((0.0, 0.0, 0.0), 200.0, 5000.0, "");
