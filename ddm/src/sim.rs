@@ -14,8 +14,17 @@ use std::sync::Arc;
 /// Numerical settings of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
-    /// Time step while moving, s.
+    /// Time step while moving, s; a step ends early at an event (the driver's phase changes
+    /// within it: a level limit ends, a braking curve is met). Default 2 s [E: the VT612 on
+    /// Ulm–Oberstdorf, against steps of 0.1 s: +0.01 % running time, −0.08 % traction energy,
+    /// −0.08 % fuel, where steps of 1 s without the events erred by −0.04, −0.19 and −0.16 %;
+    /// 1 s now errs by −0.01, −0.06 and −0.06 % (BENCHMARKS.md, eleventh sitting)].
     pub dt_s: f64,
+    /// The timed strategies' (2 and 3) time step while moving, s, in place of `dt_s`. Default
+    /// 1 s [E: their running time must meet a section's track time within [`MET_WITHIN_S`]
+    /// (one step where the step is longer); at 2 s, a coast-cruise run over the strategies
+    /// test's 70 / 90 / 100 km/h section was met only 2.0 s off its track time].
+    pub timed_dt_s: f64,
     /// Time step while standing in a station, s.
     pub dwell_dt_s: f64,
     /// The longest step of a steady cruise, s: where the train holds a level envelope's
@@ -47,10 +56,19 @@ pub struct SimOptions {
     pub traction_share: f64,
 }
 
+impl SimOptions {
+    /// The options a run under `strategy` drives with: a timed strategy's step is
+    /// `timed_dt_s`.
+    pub fn for_strategy(&self, strategy: Strategy) -> SimOptions {
+        if strategy.is_timed() { SimOptions { dt_s: self.timed_dt_s, ..*self } } else { *self }
+    }
+}
+
 impl Default for SimOptions {
     fn default() -> SimOptions {
         SimOptions {
-            dt_s: 1.0,
+            dt_s: 2.0,
+            timed_dt_s: 1.0,
             dwell_dt_s: 5.0,
             cruise_dt_s: 10.0,
             grid_m: 2.0,
@@ -318,6 +336,7 @@ pub fn simulate_shared(
 ) -> Result<RunResult, RunError> {
     let steps = [
         ("dt_s", opts.dt_s, 0.01..=10.0, "0.01 s ≤ dt_s ≤ 10 s"),
+        ("timed_dt_s", opts.timed_dt_s, 0.01..=10.0, "0.01 s ≤ timed_dt_s ≤ 10 s"),
         ("dwell_dt_s", opts.dwell_dt_s, 0.01..=60.0, "0.01 s ≤ dwell_dt_s ≤ 60 s"),
         (
             "cruise_dt_s",
@@ -331,6 +350,7 @@ pub fn simulate_shared(
             return Err(RunError::BadStep { key, value_s, expected });
         }
     }
+    let opts = &opts.for_strategy(strategy);
     if !((0.05..=1.0).contains(&opts.traction_share)
         && opts.coast_band >= 0.0
         && match opts.brake {

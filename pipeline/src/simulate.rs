@@ -33,9 +33,11 @@ pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "out/simulate")]
     out: PathBuf,
-    /// Time step while moving, s (0.01 … 10).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    dt: f64,
+    /// Time step while moving, s (0.01 … 10); default 2 s for minimum time, 1 s for the timed
+    /// strategies (their running time meets a track time within a second). A step ends early
+    /// where the speed limit the train holds ends or it meets a braking curve
+    #[arg(long, allow_negative_numbers = true)]
+    dt: Option<f64>,
     /// The longest step of a steady cruise, s (0 … 60): where the train holds a level limit on
     /// one subsection and no storage steers the energy manager, so many steps are one (the
     /// same forces; the time series gets one row for them). At or below --dt, every step is
@@ -111,7 +113,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?,
     };
     let opts = args.strategy.options(
-        SimOptions { dt_s: args.dt, cruise_dt_s: args.cruise_dt, ..Default::default() },
+        match args.dt {
+            Some(dt) => SimOptions { dt_s: dt, timed_dt_s: dt, cruise_dt_s: args.cruise_dt, ..Default::default() },
+            None => SimOptions { cruise_dt_s: args.cruise_dt, ..Default::default() },
+        },
         args.traction_share,
         args.brake_deceleration,
         &vehicle,

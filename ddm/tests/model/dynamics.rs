@@ -139,6 +139,22 @@ fn accelerating_into_a_braking_curve_the_traction_ends_where_they_meet() {
 }
 
 #[test]
+fn the_default_step_is_as_accurate_as_a_step_of_one_second_without_events_was() {
+    // Against steps of 0.1 s (the limit the model converges to, first order in the step): the
+    // VT612 on Ulm–Oberstdorf at the default step stays within what steps of 1 s without the
+    // events erred by (−0.04 % running time, −0.19 % traction energy, −0.16 % fuel: BENCHMARKS.md,
+    // tenth sitting's convergence study).
+    let (t, v) = (ulm_track(), vehicle("vt612"));
+    let fine = run(&t, &v, Strategy::MinimumTime, 0.1);
+    let default = run(&t, &v, Strategy::MinimumTime, ddm::SimOptions::default().dt_s);
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    let time = rel(default.running_time_s(), fine.running_time_s());
+    let traction = rel(default.books.wheel_traction_j, fine.books.wheel_traction_j);
+    let fuel = rel(default.diesel_fuel_l, fine.diesel_fuel_l);
+    assert!(time <= 0.04e-2 && traction <= 0.19e-2 && fuel <= 0.16e-2, "time {time:e}, traction {traction:e}, fuel {fuel:e}");
+}
+
+#[test]
 fn curve_resistance_follows_roeckl_over_the_train_length() {
     let v = test_vehicle((0.0, 0.0, 0.0), 200.0, 5000.0, "");
     let mut curved = sub(20_000.0, 0.0, 80.0);

@@ -151,6 +151,8 @@ fn source_energy_j(modules: &Totals) -> f64 {
 
 impl Summary {
     pub fn new(track: &Track, vehicle: &Vehicle, r: &RunResult, opts: &SimOptions) -> Summary {
+        // The step the run drove with (a timed strategy's own).
+        let opts = &opts.for_strategy(r.strategy);
         let b = &r.books;
         let name = |id: &str| track.station(id).map_or(id.to_string(), |s| s.name.clone());
         let mut warnings = Vec::new();
