@@ -120,8 +120,14 @@ fn the_papers_strategy_1_meets_the_dlr_figures() {
     within(&s, "total_energy_kwh", 971.8, 0.05, "paper-1");
     within(&s, "fuel_l", 248.0, 0.10, "paper-1");
     // Harder braking than the service deceleration: less time braking, so less running time
-    // than min-time's (5898 s), with the same limits.
-    assert!(s["running_time_s"].as_f64().unwrap() < 5898.0);
+    // than min-time's, with the same limits.
+    let min_time = crate::out_dir("paper-1-min-time");
+    let o = torpa(&["simulate", "--strategy", "min-time", "--out", min_time.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(min_time.join("summary.json")).unwrap()).unwrap();
+    assert!(s["running_time_s"].as_f64().unwrap() < m["running_time_s"].as_f64().unwrap());
+    std::fs::remove_dir_all(min_time).unwrap();
     let o = torpa(&["simulate", "--strategy", "paper-4", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("paper-1, paper-2, paper-3"));
