@@ -302,38 +302,13 @@ impl Adc<'_> {
     }
 
     /// [`step`](Self::step), repeating the kept step of a steady cruise where it holds and
-    /// keeping a new one where this step is one.
-    pub fn step_steady(
-        &self,
-        s0: f64,
-        v0: f64,
-        dt: f64,
-        power_w: f64,
-        phase: &mut DriverPhase,
-        steady: &mut Steady,
-    ) -> Step {
-        self.step_steady_with(s0, v0, dt, power_w, phase, steady, true)
-    }
-
-    /// [`step_steady`](Self::step_steady) without events: the step takes all of `dt` (but where
-    /// it stops on the station point). For a step whose length an event set, taken again at
-    /// the power the power systems can feed in that shorter time: it must not end shorter
-    /// still (where the envelope is not straight, the meeting found from a shorter look moves).
-    pub fn step_steady_whole(
-        &self,
-        s0: f64,
-        v0: f64,
-        dt: f64,
-        power_w: f64,
-        phase: &mut DriverPhase,
-        steady: &mut Steady,
-    ) -> Step {
-        self.step_steady_with(s0, v0, dt, power_w, phase, steady, false)
-    }
-
+    /// keeping a new one where this step is one. `events`: whether an event may end the step
+    /// early; without, it takes all of `dt` (but where it stops on the station point) — for a
+    /// step whose length an event set, taken again at the power the power systems can feed
+    /// in that shorter time, which must not end shorter still (where the envelope is not
+    /// straight, the meeting found from a shorter look moves).
     #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn step_steady_with(
+    pub fn step_steady(
         &self,
         s0: f64,
         v0: f64,

@@ -581,7 +581,7 @@ impl Run<'_> {
                 Some((step, _)) => step,
                 None => {
                     let before = phase;
-                    let first = adc.step_steady(s, v, dt, power, &mut phase, &mut steady);
+                    let first = adc.step_steady(s, v, dt, power, &mut phase, &mut steady, true);
                     // An event ended the step early: the power systems' limits are those of the
                     // shorter time (a fuel cell ramps less in it). Where they are lower, the
                     // step is taken again at them, all of that time.
@@ -592,7 +592,7 @@ impl Run<'_> {
                     };
                     if shorter < power {
                         (power, phase) = (shorter, before);
-                        adc.step_steady_whole(s, v, first.dt_s, power, &mut phase, &mut steady)
+                        adc.step_steady(s, v, first.dt_s, power, &mut phase, &mut steady, false)
                     } else {
                         first
                     }

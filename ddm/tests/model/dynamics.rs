@@ -264,7 +264,7 @@ fn a_repeated_steady_cruise_step_is_the_step_the_driver_would_take() {
                         let power = share * v.max_power_w;
                         repeated += usize::from(adc.repeats(&steady, s, speed, 1.0, power, &phase_steady));
                         let a = adc.step(s, speed, 1.0, power, &mut phase);
-                        let b = adc.step_steady(s, speed, 1.0, power, &mut phase_steady, &mut steady);
+                        let b = adc.step_steady(s, speed, 1.0, power, &mut phase_steady, &mut steady, true);
                         assert_eq!(a, b, "{name}, section {i}, step {k} from {s} m at {speed} m/s");
                         assert_eq!(phase, phase_steady);
                         steps += 1;
