@@ -33,3 +33,9 @@ pub use envelope::{BrakeRule, SharedEnvelopes};
 pub use sim::{RunError, RunResult, SimOptions, simulate, simulate_shared};
 pub use track::{Track, read_track};
 pub use vehicle::Vehicle;
+
+/// The model's version: raised by every change that moves a run's results (not by one that
+/// keeps them bit for bit). Results folders key each track on it with the inputs, so that a
+/// resumed batch or the network's columns never keep what another model computed.
+/// `2026-12-24`: the step of 2 s with its events, the buffer's SOC scale.
+pub const MODEL_VERSION: &str = "2026-12-24";

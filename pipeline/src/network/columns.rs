@@ -201,6 +201,7 @@ pub fn fingerprint(line: &Line, candidates: &[Candidate], inputs: &Inputs, suppl
         keys.join(";").as_bytes(),
         env!("CARGO_PKG_VERSION").as_bytes(),
         crate::output::parquet::SCHEMA_VERSION.as_bytes(),
+        ddm::MODEL_VERSION.as_bytes(),
     ])
 }
 

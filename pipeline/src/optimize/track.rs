@@ -122,8 +122,8 @@ pub fn optimize_track(
 ) -> anyhow::Result<Outcome> {
     let text = std::str::from_utf8(bytes).with_context(|| format!("{name}: not UTF-8"))?;
     let track = ddm::track::read_track_str(text, name)?;
-    // The table schema is part of the fingerprint: a folder written under an older schema is
-    // rebuilt track by track, never left mixed with the new one.
+    // The table schema and the model's version are part of the fingerprint: a folder written
+    // under an older schema or model is rebuilt track by track, never left mixed with the new.
     let service = inputs.services.get(&track.id).copied().unwrap_or_else(|| LineService::default_of(&inputs.config));
     let service_key = format!("{:?}", service);
     let hash = fingerprint(&[
@@ -132,6 +132,7 @@ pub fn optimize_track(
         service_key.as_bytes(),
         env!("CARGO_PKG_VERSION").as_bytes(),
         crate::output::parquet::SCHEMA_VERSION.as_bytes(),
+        ddm::MODEL_VERSION.as_bytes(),
     ]);
     // One writer per track and results folder: two runs into one folder never mix a track's
     // tables (shards of one run write disjoint tracks and never meet here).
