@@ -543,7 +543,9 @@ impl Adc<'_> {
         {
             let (f0, _, vp, sp) = self.predict(s0, v0, tau, power_w, phase.coasting);
             let (s1, v1, mean) = self.correct(s0, v0, tau, power_w, phase.coasting, &f0, vp, sp);
-            if s1 < len {
+            // The chord lies above an envelope that levels out within the step (a curve ending
+            // in a lower limit): met there, the step would end above it, and follows it instead.
+            if s1 < len && within(s1, v1, phase) {
                 return free_end(phase, tau, s1, v1, mean);
             }
         }

@@ -37,5 +37,6 @@ pub use vehicle::Vehicle;
 /// The model's version: raised by every change that moves a run's results (not by one that
 /// keeps them bit for bit). Results folders key each track on it with the inputs, so that a
 /// resumed batch or the network's columns never keep what another model computed.
-/// `2026-12-24`: the step of 2 s with its events, the buffer's SOC scale.
-pub const MODEL_VERSION: &str = "2026-12-24";
+/// `2026-12-24.2`: the step of 2 s with its events, the buffer's SOC scale, the power
+/// systems' limits for the stop's own length.
+pub const MODEL_VERSION: &str = "2026-12-24.2";

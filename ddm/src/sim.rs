@@ -582,19 +582,21 @@ impl Run<'_> {
                 None => {
                     let before = phase;
                     let first = adc.step_steady(s, v, dt, power, &mut phase, &mut steady, true);
-                    // An event ended the step early: the power systems' limits are those of the
-                    // shorter time (a fuel cell ramps less in it). Where they are lower, the
-                    // step is taken again at them, all of that time.
-                    let shorter = if first.dt_s < dt && !first.arrived {
-                        em.traction_limit_w(&StepContext { dt_s: first.dt_s, ..ctx })
-                    } else {
-                        power
-                    };
-                    if shorter < power {
-                        (power, phase) = (shorter, before);
-                        adc.step_steady(s, v, first.dt_s, power, &mut phase, &mut steady, false)
-                    } else {
+                    if first.dt_s == dt || first.dt_s <= 0.0 {
                         first
+                    } else {
+                        // An event or the station point set another length: the power systems'
+                        // limits are those of that time (a fuel cell ramps less in a shorter
+                        // one, a battery's room fills sooner in a longer one). Where they feed
+                        // less traction than the step was driven with, an event's step is taken
+                        // again at it, all of that time (the stop's length is the distance's).
+                        let fed = em.traction_limit_w(&StepContext { dt_s: first.dt_s, ..ctx });
+                        if fed < power && !first.arrived {
+                            (power, phase) = (fed, before);
+                            adc.step_steady(s, v, first.dt_s, power, &mut phase, &mut steady, false)
+                        } else {
+                            first
+                        }
                     }
                 }
             };

@@ -404,3 +404,34 @@ fn a_charge_sustaining_engine_recharges_the_buffer_in_proportion_to_its_window()
         assert!((bus_w - expected).abs() < 1e-9 * expected.abs(), "at {v0} V: the buffer takes {bus_w} W, expected {expected} W");
     }
 }
+
+#[test]
+fn a_step_longer_than_the_nominal_one_keeps_the_battery_in_its_window() {
+    // The property test's minimal failing input (found at the 2 s step): a FLIRT Akku,
+    // charged from the wire, stops in a 40 km/h zone. The step onto the
+    // station point lasts 2·d/v, up to twice the nominal step: fed limits worked out for the
+    // nominal step, the battery took more than its room and ended at SOC 0.95038 > 0.95.
+    let text = std::fs::read_to_string(root().join("config/vehicles/flirt-akku.toml")).unwrap();
+    let mut file: ddm::vehicle::VehicleFile = toml::from_str(&text).unwrap();
+    let reachable_kw = Architecture::new(file.power.clone()).unwrap().reachable_wheel_power_w() / 1e3;
+    file.traction.max_power_kw = file.traction.max_power_kw.min(reachable_kw);
+    let v = ddm::Vehicle::from_file(file, "flirt-akku").unwrap();
+    let wired = |mut s: ddm::track::Subsection| {
+        s.supply_type = ddm::track::SupplyType::Overhead;
+        s
+    };
+    let t = track(vec![
+        vec![wired(sub(300.0, 0.0, 74.18813762283747)), sub(3904.722577971089, 0.0, 156.74588052984578), {
+            let mut s = sub(1741.7576427950796, 3.229947291455923, 40.0);
+            s.altitude_difference_m = 5.62578538071862;
+            s
+        }],
+        vec![wired(sub(1178.4679500358936, 0.0, 97.56167694917623))],
+    ]);
+    let r = ddm::simulate(&t, &v, ddm::Strategy::MinimumTime, &Default::default()).unwrap();
+    let soc_max = v.architecture.file.battery.as_ref().unwrap().soc_max;
+    let series = r.series.as_ref().unwrap();
+    let soc = &series.modules.iter().find(|c| c.name == "battery_soc").unwrap().values;
+    let highest = soc.iter().copied().fold(f64::MIN, f64::max);
+    assert!(highest <= soc_max + 1e-9, "battery SOC {highest} above its window's {soc_max}");
+}
