@@ -545,7 +545,8 @@ impl Adc<'_> {
             let (s1, v1, mean) = self.correct(s0, v0, tau, power_w, phase.coasting, &f0, vp, sp);
             // The chord lies above an envelope that levels out within the step (a curve ending
             // in a lower limit): met there, the step would end above it, and follows it instead.
-            if s1 < len && within(s1, v1, phase) {
+            // On a straight curve it ends on it, to rounding.
+            if s1 < len && v1 * v1 <= self.envelope.v2_at(s1) * (1.0 + 1e-9) {
                 return free_end(phase, tau, s1, v1, mean);
             }
         }
