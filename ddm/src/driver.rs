@@ -411,6 +411,9 @@ impl Adc<'_> {
     /// function of v_cruise kept as continuous across a restriction's speed as it was).
     #[inline]
     fn meets_falling(&self, s0: f64, v0: f64, dt: f64, a0: f64, sp: f64) -> Option<f64> {
+        if self.params.cruise_mps.is_finite() {
+            return None;
+        }
         let (e0, e1) = (self.envelope.v2_at(s0), self.envelope.v2_at(sp));
         let span = sp - s0;
         let gap = e0 - v0 * v0;
@@ -537,10 +540,7 @@ impl Adc<'_> {
         // An event ends the step: where the free step runs into a braking curve, the step
         // ends where it meets the curve, and the next one brakes from there. A step across the
         // point netted the free step's traction against the curve's braking.
-        if events
-            && !cruise.is_finite()
-            && let Some(tau) = self.meets_falling(s0, v0, dt, a0, sp)
-        {
+        if events && let Some(tau) = self.meets_falling(s0, v0, dt, a0, sp) {
             let (f0, _, vp, sp) = self.predict(s0, v0, tau, power_w, phase.coasting);
             let (s1, v1, mean) = self.correct(s0, v0, tau, power_w, phase.coasting, &f0, vp, sp);
             // The chord lies above an envelope that levels out within the step (a curve ending

@@ -363,8 +363,7 @@ impl Envelope {
     /// Whether `v` is the envelope's speed at `s`, to 1e-9 of it (compared as squares: no root).
     #[inline]
     pub fn holds(&self, s: f64, v: f64) -> bool {
-        let (i, f) = self.locate(s);
-        let x = (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0);
+        let x = self.v2_at(s);
         (v * v - x).abs() <= 2e-9 * x
     }
 
@@ -408,8 +407,7 @@ impl Envelope {
     /// step; a root is a long wait.
     #[inline]
     pub fn allows(&self, s: f64, v: f64) -> bool {
-        let (i, f) = self.locate(s);
-        let x = (self.v2[i] + (self.v2[i + 1] - self.v2[i]) * f).max(0.0);
+        let x = self.v2_at(s);
         let q = v * v;
         if v >= 0.0 && q < x * (1.0 - 1e-14) {
             true

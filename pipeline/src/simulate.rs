@@ -113,9 +113,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         None => Vehicle::from_toml(crate::DEFAULT_VEHICLE, crate::DEFAULT_VEHICLE_NAME)?,
     };
     let opts = args.strategy.options(
-        match args.dt {
-            Some(dt) => SimOptions { dt_s: dt, timed_dt_s: dt, cruise_dt_s: args.cruise_dt, ..Default::default() },
-            None => SimOptions { cruise_dt_s: args.cruise_dt, ..Default::default() },
+        SimOptions {
+            dt_s: args.dt.unwrap_or(SimOptions::default().dt_s),
+            timed_dt_s: args.dt.unwrap_or(SimOptions::default().timed_dt_s),
+            cruise_dt_s: args.cruise_dt,
+            ..Default::default()
         },
         args.traction_share,
         args.brake_deceleration,

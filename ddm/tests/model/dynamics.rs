@@ -151,7 +151,10 @@ fn the_default_step_is_as_accurate_as_a_step_of_one_second_without_events_was() 
     let time = rel(default.running_time_s(), fine.running_time_s());
     let traction = rel(default.books.wheel_traction_j, fine.books.wheel_traction_j);
     let fuel = rel(default.diesel_fuel_l, fine.diesel_fuel_l);
-    assert!(time <= 0.04e-2 && traction <= 0.19e-2 && fuel <= 0.16e-2, "time {time:e}, traction {traction:e}, fuel {fuel:e}");
+    assert!(
+        time <= 0.04e-2 && traction <= 0.19e-2 && fuel <= 0.16e-2,
+        "time {time:e}, traction {traction:e}, fuel {fuel:e}"
+    );
 }
 
 #[test]

@@ -401,7 +401,10 @@ fn a_charge_sustaining_engine_recharges_the_buffer_in_proportion_to_its_window()
         let columns = em.take_history();
         let bus_w = 1e3 * columns.iter().find(|c| c.name == "supercapacitor_power_kw").unwrap().values[1];
         let expected = -(target - soc) * 0.5 * c * (v_max * v_max - v_min * v_min) / tau;
-        assert!((bus_w - expected).abs() < 1e-9 * expected.abs(), "at {v0} V: the buffer takes {bus_w} W, expected {expected} W");
+        assert!(
+            (bus_w - expected).abs() < 1e-9 * expected.abs(),
+            "at {v0} V: the buffer takes {bus_w} W, expected {expected} W"
+        );
     }
 }
 
